@@ -10,6 +10,7 @@ from click.testing import CliRunner
 
 from softsim.cli.main import cli
 from softsim.log import body_frames as bf
+from softsim.physics.soft_joints import joint_indices_by_name
 from softsim.report.live_view import LiveViewObserver
 from softsim.report.snapshots import SnapshotObserver
 from test_log_mcap import build_scene, drive
@@ -37,9 +38,11 @@ def test_mirror_copies_joint_positions_and_body_poses(tmp_path):
         viewer = LiveViewObserver(viewer_client, sample_period_s=0.05, real_time=False)
         drive(scene, viewer, steps=120)
         robot_copy = viewer._copies[0][1]
-        soft_joint = int(scene.solver.table.joint_index[3])
-        assert p.getJointState(robot_copy, soft_joint, physicsClientId=viewer_client)[0] == \
-            p.getJointState(scene.robot, soft_joint, physicsClientId=scene.client)[0]
+        name = scene.solver.table.names[3]  # matched by name: the copy's fixed links are merged
+        in_copy = joint_indices_by_name(viewer_client, robot_copy)[name]
+        in_scene = joint_indices_by_name(scene.client, scene.robot)[name]
+        assert p.getJointState(robot_copy, in_copy, physicsClientId=viewer_client)[0] == \
+            p.getJointState(scene.robot, in_scene, physicsClientId=scene.client)[0] != 0.0
         assert viewer.outcome.startswith("success")
         frames, dwarf_copy = viewer._copies[-1]
         position, _ = bf.world_poses(scene.client, frames)

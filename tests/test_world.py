@@ -13,7 +13,8 @@ from softsim.errors import SoftsimError
 from softsim.world.box import Box, BoxSpec
 from softsim.world.conveyor import Conveyor, ConveyorSpec
 from softsim.world.mesh_import import import_mesh
-from softsim.world.objects import load_library, object_pose, resolve_object, spawn
+
+from softsim.world.objects import ROLLING_FRICTION, SPINNING_FRICTION, load_library, object_pose, resolve_object, spawn
 
 TIME_STEP_S = 1.0 / 240.0
 BELT_SPEED_M_S = 0.1
@@ -223,8 +224,8 @@ def test_user_mesh_is_decomposed_cached_and_spawns(physics_client, tmp_path):
     mesh_path = tmp_path / "bracket.obj"
     _l_shaped_mesh(mesh_path)
     cache_dir = tmp_path / "cache"
-    first = import_mesh(mesh_path, 0.05, 0.6, 0.001, 0.0001, cache_dir=cache_dir)
-    second = import_mesh(mesh_path, 0.05, 0.6, 0.001, 0.0001, cache_dir=cache_dir)
+    first = import_mesh(mesh_path, 0.05, 0.6, SPINNING_FRICTION, ROLLING_FRICTION, cache_dir=cache_dir)
+    second = import_mesh(mesh_path, 0.05, 0.6, SPINNING_FRICTION, ROLLING_FRICTION, cache_dir=cache_dir)
     assert not first.cache_hit and second.cache_hit and second.vhacd_time_s == 0.0
     assert first.urdf_path == second.urdf_path and first.convex_part_count > 1
     spec = resolve_object(mesh_path, mass_kg=0.05, friction=0.6, cache_dir=cache_dir)

@@ -43,7 +43,7 @@ def check(q, v, energy_j: float, limits: GuardLimits, names, time_s: float) -> N
     The common case costs two comparisons: a NaN anywhere makes the energy (or the top speed)
     NaN, and NaN fails every ``<=``; only then is the culprit looked for.
     """
-    top_speed = float(np.max(np.abs(v)))
+    top_speed = float(np.abs(v).max())
     if top_speed <= limits.max_speed and energy_j <= limits.max_energy_j:
         return
     bad = ~(np.isfinite(q) & np.isfinite(v))

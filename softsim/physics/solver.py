@@ -133,9 +133,10 @@ class SoftJointSolver:
             max(settings.substeps, self._rk4_substeps_needed(mass)) if settings.integrator == "rk4" else 1
         )
         self._rigid_torque_cap = self._rigid_torque_caps()
-        self._energy_bound = settings.guard.max_energy_j
-        if not np.isfinite(self._energy_bound):
-            self._energy_bound = 10.0 * 0.5 * float(np.sum(self.stiffness)) * math.pi**2
+        energy_bound = settings.guard.max_energy_j
+        if not np.isfinite(energy_bound):
+            energy_bound = 10.0 * 0.5 * float(np.sum(self.stiffness)) * math.pi**2
+        self._guard_limits = GuardLimits(max_speed=settings.guard.max_speed, max_energy_j=energy_bound)
         self.sync()
 
     # --- state -----------------------------------------------------------------------------
@@ -218,7 +219,7 @@ class SoftJointSolver:
                 )
         self.time_s += self.physics_dt_s
         self.sync()
-        check(self.q, self.v, self.energy_j(), self._guard_limits(), self.table.names, self.time_s)
+        check(self.q, self.v, self.energy_j(), self._guard_limits, self.table.names, self.time_s)
 
     def _rigid_torque_caps(self) -> list[float]:
         """Servo torque limits of the rigid baseline, N m per soft DOF.
@@ -238,9 +239,6 @@ class SoftJointSolver:
         for link, finger in self._soft_links():
             in_contact[finger] |= link in touching
         return ~in_contact
-
-    def _guard_limits(self) -> GuardLimits:
-        return GuardLimits(max_speed=self.settings.guard.max_speed, max_energy_j=self._energy_bound)
 
     # --- rk4 -----------------------------------------------------------------------------------
 

@@ -11,16 +11,15 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import os
-import tempfile
 import time
-from pathlib import Path
 
 import pybullet as p
 
-from softsim.description.compiler import write_urdf
 from softsim.errors import SoftsimError
 from softsim.log import body_frames as bf
 from softsim.task.observer import SceneView, TrialInfo
+from softsim.physics.soft_joints import joint_indices_by_name
+from softsim.world.scene import load_robot_body
 
 
 def open_client(connection_mode: int) -> int:
@@ -66,18 +65,21 @@ class LiveViewObserver:
         self.real_time = real_time
         self.outcome = ""
         self._copies: list[tuple[bf.BodyFrames, int]] = []
-        self._folder = tempfile.TemporaryDirectory(prefix="softsim_view_")
 
     def on_start(self, info: TrialInfo, scene: SceneView) -> None:
         """Build the visual copies of the scene's bodies in the viewer's client."""
         p.resetSimulation(physicsClientId=self.client)
         p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=self.client)
-        urdf = write_urdf(scene.compiled, Path(self._folder.name) / f"{scene.compiled.name}.urdf")
         robot_frames = bf.body_frames(scene.client, scene.robot, scene.link_names)
-        robot_copy = p.loadURDF(str(urdf), useFixedBase=True, physicsClientId=self.client)
+        robot_copy = load_robot_body(self.client, scene.compiled)
         self._robot = (scene.robot, robot_copy)
-        self._joints = [j for j in range(p.getNumJoints(scene.robot, physicsClientId=scene.client))
-                        if p.getJointInfo(scene.robot, j, physicsClientId=scene.client)[2] != p.JOINT_FIXED]
+        # joints matched by name: the copy's fixed links are merged, the scene's may not be
+        source_joints = joint_indices_by_name(scene.client, scene.robot)
+        copy_joints = joint_indices_by_name(self.client, robot_copy)
+        movable = [name for name, j in copy_joints.items()
+                   if p.getJointInfo(robot_copy, j, physicsClientId=self.client)[2] != p.JOINT_FIXED]
+        self._joints = [source_joints[name] for name in movable]
+        self._copy_joints = [copy_joints[name] for name in movable]
         self._copies = [(robot_frames, robot_copy)]
         for name, body in {**scene.static_ids, **scene.object_ids}.items():
             frames = bf.body_frames(scene.client, body, {-1: name})
@@ -90,7 +92,7 @@ class LiveViewObserver:
     def on_sample(self, time_s: float, scene: SceneView) -> None:
         """Copy joint positions and body poses across, then wait for real time to catch up."""
         source, copy = self._robot
-        for joint, state in zip(self._joints, p.getJointStates(source, self._joints, physicsClientId=scene.client)):
+        for joint, state in zip(self._copy_joints, p.getJointStates(source, self._joints, physicsClientId=scene.client)):
             p.resetJointState(copy, joint, state[0], physicsClientId=self.client)
         for frames, body in self._copies:
             position, orientation = bf.world_poses(scene.client, frames)
@@ -110,9 +112,8 @@ class LiveViewObserver:
                            physicsClientId=self.client)
 
     def on_end(self, outcome: str, reason: str, metrics: dict[str, float]) -> None:
-        """Keep the copies on screen (the caller closes the viewer); remove the temporary URDF."""
+        """Keep the copies on screen (the caller closes the viewer)."""
         self.outcome = self.outcome or f"{outcome}: {reason}"
-        self._folder.cleanup()
 
 
 def _visual_copy(source_client: int, body: int, client: int) -> int:

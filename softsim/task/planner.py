@@ -76,8 +76,11 @@ class Kinematics:
         current = list(self._rest)
         for col, q in zip(self._arm_columns, seed_rad):
             current[col] = float(q)
+        palm = self.robot.palm_in_link  # IK aims the carrier link's frame: the palm pose minus the offset
+        to_link = p.invertTransform(palm.xyz_m, palm.quat_xyzw)
+        link_position, link_orientation = p.multiplyTransforms(position, orientation, *to_link)
         solution = p.calculateInverseKinematics(
-            self.body, self.robot.palm_link, position, orientation, lowerLimits=self._lower,
+            self.body, self.robot.palm_link, link_position, link_orientation, lowerLimits=self._lower,
             upperLimits=self._upper, jointRanges=self._ranges, restPoses=current,
             currentPositions=current, maxNumIterations=200, residualThreshold=1e-7,
             physicsClientId=self.client)
@@ -93,11 +96,10 @@ class Kinematics:
         saved = [p.getJointState(self.body, j, physicsClientId=self.client)[0] for j in self.robot.arm_joints]
         for j, q in zip(self.robot.arm_joints, q_rad):
             p.resetJointState(self.body, j, float(q), physicsClientId=self.client)
-        state = p.getLinkState(self.body, self.robot.palm_link, computeForwardKinematics=True,
-                               physicsClientId=self.client)
+        pose = self.robot.palm_pose()
         for j, q in zip(self.robot.arm_joints, saved):
             p.resetJointState(self.body, j, q, physicsClientId=self.client)
-        return state[4], state[5]
+        return pose
 
     def reach(self, waypoint: Waypoint, seed_rad) -> np.ndarray:
         """IK with the residual and limits checked; SoftsimError naming the waypoint otherwise."""
@@ -346,8 +348,8 @@ def _arm_reach_m(kinematics: Kinematics) -> tuple[np.ndarray, float]:
     successive joint origins down to the palm, plus the straight fingers (triangle inequality).
     """
     robot = kinematics.robot
-    chain = list(robot.arm_joints[1:]) + [robot.palm_link]
     points = [np.array(p.getLinkState(kinematics.body, link, computeForwardKinematics=True,
-                                      physicsClientId=kinematics.client)[4]) for link in chain]
+                                      physicsClientId=kinematics.client)[4]) for link in robot.arm_joints[1:]]
+    points.append(np.array(robot.palm_pose()[0]))
     length = sum(float(np.linalg.norm(b - a)) for a, b in zip(points, points[1:]))
     return points[0], length + robot.tip_depth_m

@@ -358,8 +358,7 @@ class _Checker:
     def _offset_in_palm(self) -> np.ndarray:
         """Object frame origin in the palm frame (m)."""
         position, _ = object_pose(self.client, self.object_id)
-        state = p.getLinkState(self.robot, self.scene.robot.palm_link, physicsClientId=self.client)
-        inverse = p.invertTransform(state[4], state[5])
+        inverse = p.invertTransform(*self.scene.robot.palm_pose())
         local, _ = p.multiplyTransforms(inverse[0], inverse[1], position, (0, 0, 0, 1))
         return np.array(local)
 

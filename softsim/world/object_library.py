@@ -24,9 +24,7 @@ import trimesh
 
 from softsim.world.mesh_import import (mass_properties, rest_on_ground, run_vhacd,
                                        write_object_urdf)
-
-LIBRARY_DIR = Path(__file__).resolve().parent.parent / "data" / "objects"
-"""Where the shipped objects live: one folder per object with its URDF, meshes and spec.json."""
+from softsim.world.objects import LIBRARY_DIR, ROLLING_FRICTION, SPINNING_FRICTION
 
 
 @dataclass(frozen=True)
@@ -58,12 +56,6 @@ ABS = Material(
             "ABS-M30 1.04 g/cm3); friction: dry ABS on rubber is commonly given as 0.5-0.6 in "
             "engineering tables, softsim takes 0.55 (an estimate, not a measurement)"),
 )
-
-SPINNING_FRICTION = 0.001
-ROLLING_FRICTION = 0.0001
-"""pybullet's torsional and rolling friction, small values that only damp numerical creep;
-they are solver settings, not material data."""
-
 
 @dataclass(frozen=True)
 class ObjectRecipe:

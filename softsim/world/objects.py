@@ -25,8 +25,18 @@ import pybullet_data
 
 from softsim.errors import Location, SoftsimError
 from softsim.physics.engine import connect, silenced_stdout
-from softsim.world.mesh_import import import_mesh
-from softsim.world.object_library import LIBRARY_DIR, ROLLING_FRICTION, SPINNING_FRICTION
+
+LIBRARY_DIR = Path(__file__).resolve().parent.parent / "data" / "objects"
+"""Where the shipped objects live: one folder per object with its URDF, meshes and spec.json
+(built by ``softsim.world.object_library``)."""
+
+SPINNING_FRICTION = 0.001
+"""pybullet's torsional friction (N m per N of normal force), a small value that only damps
+numerical creep about a contact normal; a solver setting, not material data."""
+ROLLING_FRICTION = 0.0
+"""Rolling resistance is off: the shipped objects rest on faces and do not roll, and any nonzero
+value adds two constraint rows to every contact (about a quarter of pybullet's step in a
+default trial, docs/speed.md)."""
 
 PYBULLET_DATA_PREFIX = "pybullet_data:"
 """Prefix naming a file inside pybullet's own data directory."""
@@ -127,6 +137,8 @@ def resolve_object(name_or_path: str | Path, mass_kg: float | None = None, frict
     if mass_kg is None:
         raise SoftsimError("a mesh object needs its mass (mass_kg)", Location(file=path), "mass_kg")
     lateral_friction = DEFAULT_USER_LATERAL_FRICTION if friction is None else friction
+    from softsim.world.mesh_import import import_mesh  # trimesh and V-HACD only for user meshes
+
     imported = import_mesh(path, mass_kg, lateral_friction, SPINNING_FRICTION, ROLLING_FRICTION,
                            mesh_scale=mesh_scale, cache_dir=cache_dir,
                            rest_rpy_rad=tuple(float(angle) for angle in rest_rpy_rad))

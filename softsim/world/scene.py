@@ -4,10 +4,14 @@ Each trial gets its own pybullet DIRECT client, built from nothing in a fixed or
 is a pure function of the resolved scenario and its seed whichever process runs it. What is
 simulated is only what the scene needs:
 
-- The arm's links (``link_base``..``link6``) have their collisions switched off
-  (``setCollisionFilterGroupMask`` 0/0): in the shipped layouts they pass at least 10 cm above
-  the belt and the box rim, so they can touch nothing; the palm and the fingers collide. The
-  robot is loaded without self-collision, so fingers do not collide with each other.
+- The arm's links (``link_base``..``link6``) are loaded without their collision shapes: in the
+  shipped layouts they pass at least 10 cm above the belt and the box rim, so they can touch
+  nothing; the palm and the fingers collide. The robot is loaded without self-collision, so
+  fingers do not collide with each other.
+- Fixed links are merged into their parents (``URDF_MERGE_FIXED_LINKS``): the palm rides in
+  ``link6``'s compound, the finger roots too and each tip in its last segment, which makes
+  pybullet's step about a quarter cheaper (docs/speed.md). Their frames are kept as fixed poses
+  in their carrier links (``softsim.description.fixed_frames``).
 - The belt is a kinematic plate (``softsim.world.conveyor``): no pybullet call per step.
 - The object is never put to sleep: it rides the belt (docs/world.md, "Sleeping").
 
@@ -29,7 +33,11 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-from softsim.description.compiler import CompiledModel, compile_description, write_urdf
+import xml.etree.ElementTree as ET
+
+from softsim.atomic_file import write_atomically
+from softsim.description.compiler import CompiledModel, compile_description
+from softsim.description.fixed_frames import CarriedFrame, carried_frames
 from softsim.description.model import CylinderPalm, FingerLayout, check_description, load_description
 from softsim.physics.engine import connect as new_client
 from softsim.physics.engine import silenced_stdout
@@ -70,13 +78,32 @@ def compile_robot(robot) -> CompiledModel:
     return compile_description(check_description(description, loaded.document))
 
 
-def robot_urdf_path(compiled: CompiledModel) -> Path:
-    """Where the compiled URDF is written for loading: a temp file named by its content hash."""
-    digest = hashlib.sha256(compiled.urdf_text.encode()).hexdigest()[:16]
+def scene_urdf_text(compiled: CompiledModel) -> str:
+    """The compiled URDF without the collision shapes of the arm links that can touch nothing."""
+    robot = ET.fromstring(compiled.urdf_text)
+    for link in robot.iter("link"):
+        if link.get("name") in ARM_LINKS_WITHOUT_COLLISION:
+            for collision in link.findall("collision"):
+                link.remove(collision)
+    return ET.tostring(robot, encoding="unicode")
+
+
+def scene_urdf_path(compiled: CompiledModel) -> Path:
+    """Where the scene's URDF is written for loading: a temp file named by its content hash."""
+    text = scene_urdf_text(compiled)
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     path = Path(tempfile.gettempdir()) / f"softsim-robot-{digest}.urdf"
     if not path.is_file():
-        write_urdf(compiled, path)
+        write_atomically(path, text.encode())
     return path
+
+
+def load_robot_body(client: int, compiled: CompiledModel, base_xyz_m=(0.0, 0.0, 0.0)) -> int:
+    """Load the scene's URDF of the robot (fixed base, fixed links merged) into ``client``."""
+    with silenced_stdout():
+        return p.loadURDF(str(scene_urdf_path(compiled)), list(base_xyz_m), useFixedBase=True,
+                          flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_MERGE_FIXED_LINKS,
+                          physicsClientId=client)
 
 
 def connect(dt_s: float, gravity_m_s2: float, solver_iterations: int = 50) -> int:
@@ -100,6 +127,7 @@ class RobotBody:
     links: dict[str, int]
     arm_joints: list[int]
     palm_link: int
+    """The link carrying the palm (the arm's flange link, with the palm merged into it)."""
     finger_links: frozenset[int]
     effort_limits_n_m: list[float]
     speed_limits_rad_s: np.ndarray
@@ -107,13 +135,23 @@ class RobotBody:
     upper_limits_rad: np.ndarray
     tip_depth_m: float
     """Distance from the palm frame down to the fingertips of the straight fingers."""
+    palm_in_link: CarriedFrame
+    """The palm frame as a fixed pose in link ``palm_link`` (the palm is merged into it)."""
+
+    def palm_pose(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The palm frame's world position (m) and orientation (xyzw) at the current joint state."""
+        return frame_pose(self.client, self.body, self.palm_link, self.palm_in_link)
+
+
+def frame_pose(client: int, body: int, link: int, frame: CarriedFrame):
+    """World pose of ``frame``, a fixed pose in link ``link`` of ``body`` (forward kinematics run)."""
+    state = p.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)
+    return p.multiplyTransforms(state[4], state[5], frame.xyz_m, frame.quat_xyzw)
 
 
 def load_robot(client: int, compiled: CompiledModel, base_xyz_m, finger_friction: float) -> RobotBody:
-    """Load the compiled robot (fixed base), zero the arm's joint damping, filter collisions."""
-    with silenced_stdout():
-        body = p.loadURDF(str(robot_urdf_path(compiled)), list(base_xyz_m), useFixedBase=True,
-                          flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
+    """Load the compiled robot (fixed base, fixed links merged) and zero the arm's joint damping."""
+    body = load_robot_body(client, compiled, base_xyz_m)
     links = link_indices_by_name(client, body)
     joints = joint_indices_by_name(client, body)
     arm_joints = [joints[name] for name in compiled.arm_joint_names]
@@ -121,18 +159,16 @@ def load_robot(client: int, compiled: CompiledModel, base_xyz_m, finger_friction
     for j in arm_joints:  # URDF damping breaks position tracking (DESIGN.md section 4)
         p.changeDynamics(body, j, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0,
                          physicsClientId=client)
-    for name in ARM_LINKS_WITHOUT_COLLISION:
-        if name in links:
-            p.setCollisionFilterGroupMask(body, links[name], 0, 0, physicsClientId=client)
+    frames = carried_frames(compiled.urdf_text)
+    palm_frame = frames[PALM_LINK]
+    palm = links[palm_frame.carrier]
     fingers = {t.finger for t in compiled.soft_joints}
     finger_links = frozenset(i for n, i in links.items() if n.split("_")[0] in fingers)
-    for link in sorted(finger_links | {links[PALM_LINK]}):
+    for link in sorted(finger_links | {palm}):
         p.changeDynamics(body, link, lateralFriction=finger_friction, physicsClientId=client)
-    palm = links[PALM_LINK]
-    tip_links = [links[f"{f}_tip"] for f in sorted(fingers)]
-    palm_z = p.getLinkState(body, palm, computeForwardKinematics=True, physicsClientId=client)[4][2]
-    tip_z = np.mean([p.getLinkState(body, t, computeForwardKinematics=True, physicsClientId=client)[4][2]
-                     for t in tip_links])
+    palm_z = frame_pose(client, body, palm, palm_frame)[0][2]
+    tips = [frames[f"{f}_tip"] for f in sorted(fingers)]
+    tip_z = np.mean([frame_pose(client, body, links[t.carrier], t)[0][2] for t in tips])
     return RobotBody(
         client=client, body=body, compiled=compiled, links=links, arm_joints=arm_joints,
         palm_link=palm, finger_links=finger_links,
@@ -141,6 +177,7 @@ def load_robot(client: int, compiled: CompiledModel, base_xyz_m, finger_friction
         lower_limits_rad=np.array([info[8] for info in infos]),
         upper_limits_rad=np.array([info[9] for info in infos]),
         tip_depth_m=abs(float(palm_z - tip_z)),
+        palm_in_link=palm_frame,
     )
 
 

@@ -5,7 +5,7 @@
     <contact>
       <lateral_friction value="0.65"/>
       <spinning_friction value="0.001"/>
-      <rolling_friction value="0.0001"/>
+      <rolling_friction value="0"/>
     </contact>
     <inertial>
       <origin xyz="0.000303111018 4.53062718e-13 0.0323912721" rpy="-1.73286262e-12 0.011984144 -1.15208255e-12"/>

@@ -5,7 +5,7 @@
     <contact>
       <lateral_friction value="0.65"/>
       <spinning_friction value="0.001"/>
-      <rolling_friction value="0.0001"/>
+      <rolling_friction value="0"/>
     </contact>
     <inertial>
       <origin xyz="0.00742392026 -1.04235414e-13 0.0396794014" rpy="-1.69099572e-10 -0.400805962 -8.56041975e-12"/>

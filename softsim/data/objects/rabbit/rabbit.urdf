@@ -5,7 +5,7 @@
     <contact>
       <lateral_friction value="0.65"/>
       <spinning_friction value="0.001"/>
-      <rolling_friction value="0.0001"/>
+      <rolling_friction value="0"/>
     </contact>
     <inertial>
       <origin xyz="-0.0059018876 -7.07576843e-05 0.0287583977" rpy="-0.00120204993 -0.161692622 -0.0050356039"/>

@@ -5,7 +5,7 @@
     <contact>
       <lateral_friction value="0.55"/>
       <spinning_friction value="0.001"/>
-      <rolling_friction value="0.0001"/>
+      <rolling_friction value="0"/>
     </contact>
     <inertial>
       <origin xyz="-0.00122903159 -1.14929656e-20 0.0214368701" rpy="-1.66755185e-16 -0.0422062172 6.99056775e-18"/>

@@ -5,7 +5,7 @@
     <contact>
       <lateral_friction value="0.55"/>
       <spinning_friction value="0.001"/>
-      <rolling_friction value="0.0001"/>
+      <rolling_friction value="0"/>
     </contact>
     <inertial>
       <origin xyz="-0.0135754926 4.21116267e-12 0.0400988555" rpy="-8.0546445e-11 0.366530271 3.02552946e-10"/>
