@@ -227,8 +227,8 @@ DEFAULT_BASELINE = Path("results/baseline/regression.csv")
               help="Objects on the belt of the scaling (repeat; default 0 1 2 3 5).")
 @click.option("--workers", "workers", type=int, multiple=True,
               help="Worker processes of the throughput scaling (repeat; default 1 2).")
-@click.option("--worker-trials", type=int, default=2, show_default=True,
-              help="Trials per object of each throughput batch.")
+@click.option("--worker-trials", type=int, default=8, show_default=True,
+              help="Trials per object of each throughput batch (each batch runs twice, interleaved).")
 @click.option("--steps", "step_count", type=int, default=960, show_default=True,
               help="Steps of each bare / solver step-rate timing.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),

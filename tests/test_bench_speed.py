@@ -80,7 +80,7 @@ def test_loglog_slope_recovers_a_power_law():
 
 def test_speed_command_writes_csv_and_plot(one_object, tmp_path, monkeypatch):
     tiny = speed.SpeedBenchConfig(segments=(2, 5), fingers=(2,), objects=(0, 1), workers=(1,),
-                                  worker_trials_per_object=1, step_count=10, scene_duration_s=0.05,
+                                  worker_trials_per_object=1, worker_repeats=1, step_count=10, scene_duration_s=0.05,
                                   stand_duration_s=0.05)
     rows = speed.speed_rows(one_object, tiny)
     sections = {r["section"] for r in rows}

@@ -158,3 +158,21 @@ def test_observers_are_told_the_resolved_scenario(quick):
     info = trial_info(quick, TrialSpec(trial=3, object_index=0, object_name="dwarf", seed=11))
     assert info.metadata["scenario_yaml"] == dump_scenario(quick)
     assert info.seed == 11 and info.trial == 3
+
+
+def test_a_robot_past_pybullets_link_limit_is_a_clear_error(tmp_path):
+    """3 fingers x 50 segments is 156 links after merging: pybullet would load it and then fail
+    to read its state mid-trial; the scenario is refused at load, exit 2, with the limit named."""
+    from click.testing import CliRunner
+
+    from softsim.cli.main import cli
+
+    text = QUICK.read_text().replace("  description: ../descriptions/pneunet3.yaml",
+                                     f"  description: {ROOT / 'descriptions' / 'pneunet3.yaml'}\n"
+                                     "  overrides: {segments: 50}")
+    scenario = tmp_path / "fifty.yaml"
+    scenario.write_text(text)
+    result = CliRunner().invoke(cli, ["run", str(scenario), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2, result.output
+    assert "156 links" in result.output and "at most 128" in result.output
+    assert "Traceback" not in result.output and not (tmp_path / "out" / "trials.csv").exists()

@@ -390,7 +390,8 @@ class SpeedBenchConfig:
     fingers: tuple[int, ...] = (2, 3, 4, 5, 6)
     objects: tuple[int, ...] = (0, 1, 2, 3, 5)
     workers: tuple[int, ...] = (1, 2)
-    worker_trials_per_object: int = 2
+    worker_trials_per_object: int = 8
+    worker_repeats: int = 2
     step_count: int = 960
     scene_duration_s: float = 2.0
     stand_duration_s: float = 10.0
@@ -482,10 +483,13 @@ def speed_rows(scenario, config: SpeedBenchConfig = SpeedBenchConfig(), log_fold
             object_costs.append(cost)
             rows.append(_row("objects", f"{n}", n, 1.0, cost, ratio=cost / object_costs[0],
                              note="scene loop, objects riding the belt"))
-        throughputs = []
-        for w in config.workers:
-            rate, trials = batch_throughput(scenario, w, config.worker_trials_per_object)
-            throughputs.append(rate)
-            rows.append(_row("workers", f"{w}", w, None, trials / rate, ratio=rate / throughputs[0],
-                             note=f"{trials} trials, {rate:.3f} trials/s"))
+        best = {w: (0.0, 0) for w in config.workers}
+        for _ in range(config.worker_repeats):  # interleaved, best of each: noise only slows a run
+            for w in config.workers:
+                rate, trials = batch_throughput(scenario, w, config.worker_trials_per_object)
+                best[w] = max(best[w], (rate, trials))
+        first_rate = best[config.workers[0]][0]
+        for w, (rate, trials) in best.items():
+            rows.append(_row("workers", f"{w}", w, None, trials / rate, ratio=rate / first_rate,
+                             note=f"{trials} trials, {rate:.3f} trials/s, best of {config.worker_repeats}"))
     return rows

@@ -34,6 +34,7 @@ import numpy as np
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location, SoftsimError
 from softsim.task.observer import TrialInfo
+from softsim.task.planner import ArmPlan, plan_for
 from softsim.task.scenario import Scenario, dump_scenario, with_overrides
 from softsim.task.workers import single_threaded_workers
 from softsim.task.trial import OUTCOMES, TrialResult, TrialSpec, run_trial, trial_info
@@ -209,19 +210,21 @@ def _run(scenario, todo, trials_path: Path, workers: int, factory, progress: boo
                 for spec in todo:
                     finished(run_one(scenario, spec, factory))
             else:
+                # planned here once (at load, usually), not again in every worker: IK is slow
+                plans = [plan_for(scenario, i) for i in range(len(scenario.objects))]
                 context = multiprocessing.get_context("spawn")
                 with single_threaded_workers(), context.Pool(min(workers, len(todo))) as pool:
-                    jobs = [(scenario, spec, factory) for spec in todo]
+                    jobs = [(scenario, spec, factory, plans[spec.object_index]) for spec in todo]
                     for row in pool.imap_unordered(_run_job, jobs):
                         finished(row)
         finally:
             bar.close()
 
 
-def run_one(scenario, spec: TrialSpec, factory: ObserverFactory | None) -> dict:
-    """Run one trial with the factory's observers and return its CSV row."""
+def run_one(scenario, spec: TrialSpec, factory: ObserverFactory | None, plan: ArmPlan | None = None) -> dict:
+    """Run one trial with the factory's observers (and the object's plan, if made) and return its CSV row."""
     observers = factory(trial_info(scenario, spec)) if factory is not None else []
-    return run_trial(scenario, spec, observers).row()
+    return run_trial(scenario, spec, observers, plan).row()
 
 
 def _run_job(job) -> dict:

@@ -292,10 +292,15 @@ def _kinematics(robot_config, gravity_m_s2: float) -> Kinematics:
     return Kinematics(robot, HOME_RAD)
 
 
-@functools.lru_cache(maxsize=64)
 def plan_for(scenario, object_index: int) -> ArmPlan:
     """The arm plan of an object of the scenario (the same for all its trials: the planner knows
-    only the scenario, not the trial's random draws); cached per process."""
+    only the scenario, not the trial's random draws); cached per process, whatever the trial
+    count and seed (a batch's ``--trials`` and ``--seed`` reuse the plans made at load)."""
+    return _plan(scenario.model_copy(update={"trials_per_object": 1, "seed": 0}), object_index)
+
+
+@functools.lru_cache(maxsize=64)
+def _plan(scenario, object_index: int) -> ArmPlan:
     from softsim.task.trial import object_spec
 
     kinematics = _kinematics(scenario.robot, scenario.world.gravity_m_s2)

@@ -33,7 +33,7 @@ from softsim.errors import SoftsimError
 from softsim.physics.guard import Diverged
 from softsim.physics.solver import SolverSettings
 from softsim.task.observer import TrialInfo
-from softsim.task.planner import hold, plan_for
+from softsim.task.planner import ArmPlan, hold, plan_for
 from softsim.task.scenario import dump_scenario
 from softsim.world.objects import ObjectSpec, object_pose, resolve_object
 from softsim.world.scene import build_scene, stop_belt
@@ -147,8 +147,11 @@ def trial_info(scenario, spec: TrialSpec) -> TrialInfo:
                       "scenario_yaml": dump_scenario(scenario)})
 
 
-def run_trial(scenario, spec: TrialSpec, observers=()) -> TrialResult:
+def run_trial(scenario, spec: TrialSpec, observers=(), plan: ArmPlan | None = None) -> TrialResult:
     """Run one trial and return its row; a pure function of (scenario, spec).
+
+    ``plan`` is the object's arm plan when the caller has it already (``plan_for``'s answer: a
+    batch plans in its own process and hands the plans to its workers).
 
     Before the loop: the object's randomised quantities are drawn from ``spec.seed``, the scene is
     built in a fresh pybullet client, the planner solves IK at the waypoints and samples every
@@ -188,7 +191,7 @@ def run_trial(scenario, spec: TrialSpec, observers=()) -> TrialResult:
         record.pressure_pa = float(np.mean(pressure))
         timeline_guess_s = 60.0
         scene = build_scene(scenario, draw.belt_speed_m_s, timeline_guess_s)
-        plan = plan_for(scenario, spec.object_index)
+        plan = plan if plan is not None else plan_for(scenario, spec.object_index)
         timeline = _Timeline(scenario, plan, draw, dt)
         solver = scene.start(plan.start_rad, SolverSettings(scenario.robot.integrator, dt, scenario.robot.substeps))
         belt = scenario.world.conveyor

@@ -39,6 +39,7 @@ from softsim.atomic_file import write_atomically
 from softsim.description.compiler import CompiledModel, compile_description
 from softsim.description.fixed_frames import CarriedFrame, carried_frames
 from softsim.description.model import CylinderPalm, FingerLayout, check_description, load_description
+from softsim.errors import SoftsimError
 from softsim.physics.engine import connect as new_client
 from softsim.physics.engine import silenced_stdout
 from softsim.physics.soft_joints import build_table, joint_indices_by_name, link_indices_by_name
@@ -50,6 +51,9 @@ from softsim.world.objects import ObjectSpec, spawn
 
 ARM_LINKS_WITHOUT_COLLISION = ("link_base", "link1", "link2", "link3", "link4", "link5", "link6")
 PALM_LINK = "palm"
+PYBULLET_MAX_LINKS = 128
+"""pybullet's MAX_DEGREE_OF_FREEDOM (SharedMemoryPublic.h): a body with more links loads, but
+reading its link or joint states fails (``getLinkState failed``)."""
 
 
 @functools.lru_cache(maxsize=8)
@@ -99,11 +103,21 @@ def scene_urdf_path(compiled: CompiledModel) -> Path:
 
 
 def load_robot_body(client: int, compiled: CompiledModel, base_xyz_m=(0.0, 0.0, 0.0)) -> int:
-    """Load the scene's URDF of the robot (fixed base, fixed links merged) into ``client``."""
+    """Load the scene's URDF of the robot (fixed base, fixed links merged) into ``client``.
+
+    SoftsimError if the merged robot has more links than pybullet can report the state of.
+    """
     with silenced_stdout():
-        return p.loadURDF(str(scene_urdf_path(compiled)), list(base_xyz_m), useFixedBase=True,
+        body = p.loadURDF(str(scene_urdf_path(compiled)), list(base_xyz_m), useFixedBase=True,
                           flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_MERGE_FIXED_LINKS,
                           physicsClientId=client)
+    links = p.getNumJoints(body, physicsClientId=client)
+    if links > PYBULLET_MAX_LINKS:
+        raise SoftsimError(
+            f"the robot has {links} links once fixed links are merged ({compiled.soft_joint_count} soft "
+            f"joints); pybullet reports the state of at most {PYBULLET_MAX_LINKS} links per body: use "
+            "fewer segments or fingers", field_path="robot.overrides.segments")
+    return body
 
 
 def connect(dt_s: float, gravity_m_s2: float, solver_iterations: int = 50) -> int:
