@@ -47,6 +47,7 @@ import softsim
 from softsim.log import body_frames as bf
 from softsim.log.colour_scale import METADATA_NAME as COLOUR_SCALE_METADATA
 from softsim.log.colour_scale import ROTATIONAL_DOFS, ColourScale, full_pressure_torque_scale
+from softsim.physics.soft_joints import movable_joints
 from softsim.task.observer import SceneView, TrialInfo
 
 DEFAULT_SAMPLE_PERIOD_S = 1.0 / 30.0
@@ -242,8 +243,7 @@ class McapTrialLogger:
         self._fixed_primitives = [None if entity.segment >= 0 else _primitives(entity, None)
                                   for entity in self._entities]
         self._colour_bar = self._colour_bar_primitives()
-        movable = [j for j in range(p.getNumJoints(scene.robot, physicsClientId=client))
-                   if p.getJointInfo(scene.robot, j, physicsClientId=client)[2] != p.JOINT_FIXED]
+        movable = movable_joints(client, scene.robot)
         self._movable_joints = movable
         self._joint_names = [p.getJointInfo(scene.robot, j, physicsClientId=client)[1].decode() for j in movable]
         soft_column = {int(j): i for i, j in enumerate(scene.solver.table.joint_index)}

@@ -56,6 +56,16 @@ def joint_indices_by_name(physics_client: int, body: int) -> dict[str, int]:
     }
 
 
+def movable_joints(physics_client: int, body: int) -> list[int]:
+    """Joint indices of ``body`` with a DOF (not fixed), in the order pybullet's dynamics and IK
+    calls expect."""
+    return [
+        j
+        for j in range(p.getNumJoints(body, physicsClientId=physics_client))
+        if p.getJointInfo(body, j, physicsClientId=physics_client)[2] != p.JOINT_FIXED
+    ]
+
+
 def link_indices_by_name(physics_client: int, body: int) -> dict[str, int]:
     """Map each link name of ``body`` to its pybullet link index (the base is -1)."""
     names = {p.getBodyInfo(body, physicsClientId=physics_client)[0].decode(): -1}

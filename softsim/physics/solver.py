@@ -47,7 +47,7 @@ from scipy.linalg import expm
 from softsim.errors import SoftsimError
 from softsim.physics.actuation import ChannelBank
 from softsim.physics.guard import GuardLimits, check
-from softsim.physics.soft_joints import SoftJointTable
+from softsim.physics.soft_joints import SoftJointTable, movable_joints
 
 INTEGRATORS = ("scaled", "implicit", "rk4", "euler", "rigid")
 
@@ -111,7 +111,7 @@ class SoftJointSolver:
         self.penalty_forces_n: list[tuple[np.ndarray, float]] = []
         self._body = table.body
         self._joints = table.joint_index.tolist()
-        self._movable = _movable_joints(physics_client, table.body)
+        self._movable = movable_joints(physics_client, table.body)
         self._soft_columns = np.array([self._movable.index(j) for j in self._joints])
         _prepare_body(physics_client, table)
         # pybullet's own step: the whole step for rk4, a substep for the explicit schemes.
@@ -568,13 +568,6 @@ def _first_frequencies_hz(mass, table: SoftJointTable) -> np.ndarray:
     return np.array(result)
 
 
-def _movable_joints(physics_client: int, body: int) -> list[int]:
-    """Joint indices with a DOF, in the order pybullet's dynamics calls expect."""
-    return [
-        j
-        for j in range(p.getNumJoints(body, physicsClientId=physics_client))
-        if p.getJointInfo(body, j, physicsClientId=physics_client)[2] != p.JOINT_FIXED
-    ]
 
 
 def _prepare_body(physics_client: int, table: SoftJointTable) -> None:

@@ -17,8 +17,8 @@ import pybullet as p
 
 from softsim.errors import SoftsimError
 from softsim.log import body_frames as bf
+from softsim.physics.soft_joints import joint_indices_by_name, movable_joints
 from softsim.task.observer import SceneView, TrialInfo
-from softsim.physics.soft_joints import joint_indices_by_name
 from softsim.world.scene import load_robot_body
 
 
@@ -76,10 +76,9 @@ class LiveViewObserver:
         # joints matched by name: the copy's fixed links are merged, the scene's may not be
         source_joints = joint_indices_by_name(scene.client, scene.robot)
         copy_joints = joint_indices_by_name(self.client, robot_copy)
-        movable = [name for name, j in copy_joints.items()
-                   if p.getJointInfo(robot_copy, j, physicsClientId=self.client)[2] != p.JOINT_FIXED]
-        self._joints = [source_joints[name] for name in movable]
-        self._copy_joints = [copy_joints[name] for name in movable]
+        self._copy_joints = movable_joints(self.client, robot_copy)
+        names = {j: name for name, j in copy_joints.items()}
+        self._joints = [source_joints[names[j]] for j in self._copy_joints]
         self._copies = [(robot_frames, robot_copy)]
         for name, body in {**scene.static_ids, **scene.object_ids}.items():
             frames = bf.body_frames(scene.client, body, {-1: name})

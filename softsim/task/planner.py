@@ -28,6 +28,7 @@ import numpy as np
 import pybullet as p
 
 from softsim.errors import SoftsimError
+from softsim.physics.soft_joints import movable_joints
 from softsim.source import SourceDocument
 
 IK_TOLERANCE_M = 1e-3
@@ -53,8 +54,7 @@ class Kinematics:
         self.robot = robot
         self.client = robot.client
         self.body = robot.body
-        movable = [j for j in range(p.getNumJoints(self.body, physicsClientId=self.client))
-                   if p.getJointInfo(self.body, j, physicsClientId=self.client)[2] != p.JOINT_FIXED]
+        movable = movable_joints(self.client, self.body)
         self._movable = movable
         self._arm_columns = [movable.index(j) for j in robot.arm_joints]
         n = len(movable)
