@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from softsim.bench.stability import MAX_RK4_SUBSTEPS
 from softsim.errors import SoftsimError
 from softsim.physics.solver import INTEGRATORS, SolverSettings
 
@@ -149,13 +150,17 @@ def frequency(description, finger, integrator, dt_s, substeps, segments, out_dir
               help="Integrators to run (repeat; default all).")
 @click.option("--duration", "duration_s", type=float, default=3.0, show_default=True,
               help="Simulated time per cell (s).")
+@click.option("--max-rk4-substeps", type=click.IntRange(min=1), default=MAX_RK4_SUBSTEPS,
+              show_default=True,
+              help="rk4 cells needing more substeps per step are reported 'not run'.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=DEFAULT_OUT, show_default=True, help="Folder for the CSV and PNG.")
-def stability(description, integrators, duration_s, out_dir):
+def stability(description, integrators, duration_s, max_rk4_substeps, out_dir):
     """Every integrator at the extremes: E 1e4..1e8 Pa, 2..50 segments, dt 1/60..1/4000 s,
     damping ratio 0..1, zero to full pressure, very light and very heavy segments.
 
-    Each cell is stable, inaccurate or diverged (with the guard's reason). Example:
+    Each cell is stable, inaccurate, diverged (with the guard's reason) or, for rk4 past its
+    substep budget, not run (with the substeps it needs). Example:
 
         softsim bench stability descriptions/pneunet3.yaml --integrator scaled
     """
@@ -167,7 +172,8 @@ def stability(description, integrators, duration_s, out_dir):
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise SoftsimError("must be > 0 s", field_path="--duration")
     finger_model(description)  # bad input fails here, before any cell runs
-    rows = [r.as_dict() for r in run_grid(description, integrators or INTEGRATORS, duration_s)]
+    rows = [r.as_dict() for r in run_grid(description, integrators or INTEGRATORS, duration_s,
+                                          max_rk4_substeps)]
     write_csv(out_dir / "stability.csv", rows)
     save_figure(stability_figure(rows), out_dir / "stability.png")
     click.echo(format_table(rows, ["integrator", "youngs_modulus_pa", "segments", "dt_s",

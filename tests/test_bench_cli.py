@@ -74,3 +74,12 @@ def test_unknown_integrator_is_refused(tmp_path):
     result = CliRunner().invoke(cli, ["bench", "frequency", DESCRIPTION, "--integrator", "verlet"])
     assert result.exit_code == 2
     assert "verlet" in result.output
+
+
+def test_bench_csv_writes_numpy_floats_as_plain_numbers(tmp_path):
+    import numpy as np
+
+    from softsim.bench.outputs import write_csv
+
+    path = write_csv(tmp_path / "x.csv", [{"error_percent": np.float64(-2.5), "n": np.int64(3)}])
+    assert path.read_text() == "error_percent,n\n-2.5,3\n"

@@ -52,13 +52,13 @@ def stability_figure(rows: Sequence[dict]) -> Figure:
     colours = {"stable": 2, "inaccurate": 1, "diverged": 0}
     grid = np.full((len(cells), len(integrators)), np.nan)
     for r in rows:
-        grid[cells.index(_cell_label(r)), integrators.index(r["integrator"])] = colours[r["verdict"]]
+        grid[cells.index(_cell_label(r)), integrators.index(r["integrator"])] = colours.get(r["verdict"], np.nan)
     figure = Figure(figsize=(2.0 + 1.3 * len(integrators), 0.35 * len(cells) + 1.5))
     axes = figure.subplots()
     axes.imshow(grid, cmap="RdYlGn", vmin=0, vmax=2, aspect="auto")
     axes.set_xticks(range(len(integrators)), integrators)
     axes.set_yticks(range(len(cells)), cells, fontsize=7)
-    axes.set_title("green stable, yellow inaccurate, red diverged")
+    axes.set_title("green stable, yellow inaccurate, red diverged, white not run")
     return figure
 
 

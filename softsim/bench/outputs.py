@@ -47,7 +47,7 @@ def _cell(value) -> str:
     if value is None:
         return ""
     if isinstance(value, float):
-        return repr(value)
+        return repr(float(value))  # numpy's float64 repr reads "np.float64(...)"
     return str(value)
 
 

@@ -9,7 +9,9 @@ and steps the channel to the cell's pressure, then runs for ``duration_s``. A ce
   would have come to rest within the run (8 time constants of its first mode), the tip angle
   averaged over the last quarter is more than ``tolerance_deg`` from the calibrated free angle
   (statics do not depend on the integrator),
-- ``stable`` otherwise.
+- ``stable`` otherwise,
+- ``not run`` when ``rk4`` would need more than ``max_rk4_substeps`` substeps per step (an
+  undamped chain whose highest mode the step cannot follow; the reason gives the count).
 
 Each cell also records the spectral radius of the naive explicit step (pybullet's own
 integration of the linearised chain with springs and dampers as torques, true inertia): above 1,
@@ -61,8 +63,15 @@ def grid() -> list[Cell]:
     cells = [base]
     for field, values in EXTREMES.items():
         cells += [replace(base, **{field: v}) for v in values]
-    cells.append(Cell(youngs_modulus_pa=1e8, segments=50, damping_ratio=0.0, density_kg_m3=10.0))
+    cells.append(CORNER)
     return cells
+
+
+# The stiffest, finest, lightest, undamped finger: highest mode near 1.3e7 rad/s.
+CORNER = Cell(youngs_modulus_pa=1e8, segments=50, damping_ratio=0.0, density_kg_m3=10.0)
+# rk4 cells needing more substeps per step than this are reported, not run (the corner needs
+# about 11k: hours of wall time).
+MAX_RK4_SUBSTEPS = 1000
 
 
 @dataclass(frozen=True)
@@ -85,7 +94,7 @@ class CellResult:
 
 
 def run_cell(description: Path, integrator: str, cell: Cell, duration_s: float = 3.0,
-             tolerance_deg: float = 2.0) -> CellResult:
+             tolerance_deg: float = 2.0, max_rk4_substeps: int = MAX_RK4_SUBSTEPS) -> CellResult:
     """Run one cell of the grid and classify it."""
     model = finger_model(description, overrides=FingerOverrides(
         segments=cell.segments, youngs_modulus_pa=cell.youngs_modulus_pa,
@@ -99,6 +108,8 @@ def run_cell(description: Path, integrator: str, cell: Cell, duration_s: float =
     try:
         with FingerRig(model, settings) as rig:
             solver = rig.solver
+            if integrator == "rk4" and solver.rk4_substeps > max_rk4_substeps:
+                raise _NotRun(f"needs {solver.rk4_substeps} rk4 substeps per step")
             pressure = cell.pressure_fraction * float(solver.channels.max_pressure_pa[0])
             rig.bend_statically(0.5 * model.bending_stiffness_nm2 / model.length_m**2)
             solver.channels.set_pressure([pressure])
@@ -119,9 +130,15 @@ def run_cell(description: Path, integrator: str, cell: Cell, duration_s: float =
                 verdict, reason = "inaccurate", f"mean tip angle {error_deg:.2f} deg from rest"
     except Diverged as diverged:
         verdict, reason = "diverged", str(diverged)
+    except _NotRun as not_run:
+        verdict, reason = "not run", str(not_run)
     return CellResult(integrator=integrator, **asdict(cell), explicit_spectral_radius=radius,
                       verdict=verdict, reason=reason,
                       tip_angle_error_deg=error_deg, wall_s=time.perf_counter() - start)
+
+
+class _NotRun(Exception):
+    """A cell past the substep budget."""
 
 
 def _true_first_frequency_hz(model) -> float:
@@ -130,6 +147,8 @@ def _true_first_frequency_hz(model) -> float:
         return float(rig.solver.first_frequency_hz[0])
 
 
-def run_grid(description: Path, integrators=INTEGRATORS, duration_s: float = 3.0) -> list[CellResult]:
+def run_grid(description: Path, integrators=INTEGRATORS, duration_s: float = 3.0,
+             max_rk4_substeps: int = MAX_RK4_SUBSTEPS) -> list[CellResult]:
     """Every integrator over the whole grid."""
-    return [run_cell(description, i, cell, duration_s) for i in integrators for cell in grid()]
+    return [run_cell(description, i, cell, duration_s, max_rk4_substeps=max_rk4_substeps)
+            for i in integrators for cell in grid()]

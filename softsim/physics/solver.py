@@ -18,11 +18,14 @@ how they are integrated. Integrators (``SolverSettings.integrator``):
   Stable at any step and in contact, first order, and it damps real motion; since the solver
   carries the normal load, pybullet's friction sees only part of it (DESIGN.md section 2), so
   grasps held by friction slip: use ``scaled`` for those.
-- ``rk4``: the solver integrates the fingers itself with classical Runge-Kutta, mass matrix and
-  velocity-dependent bias re-evaluated at every stage, the stiff linear part advanced exactly
-  by its matrix exponential (Lawson's integrating-factor RK4, so no substeps are needed for
-  stability); pybullet is handed a torque that lands it on the RK4 position, and the RK4 state
-  is then written back. Accurate in free motion (true frequency, fourth order); in contact the
+- ``rk4``: the solver integrates the fingers itself with classical Runge-Kutta in
+  commutator-free exponential form (CF4): the chain is written exactly as y' = G(y) [y; 1], and
+  each of RK4's four stages advances the state by the matrix exponential of the stage
+  generators, mass matrix and velocity-dependent bias re-evaluated at every stage. The stiff
+  springs are never stepped explicitly, so a damped chain needs no substeps at any stiffness;
+  an undamped one takes substeps until its stage errors cannot ring (``_rk4_substeps_needed``).
+  pybullet is handed a torque that lands it on the RK4 position, and the RK4 state is then
+  written back. Accurate in free motion (true frequency, fourth order); in contact the
   hand-over is fragile (DESIGN.md section 2), the guard reports it.
 - ``euler``: explicit spring torques at the true inertia, the SoMo-style baseline; diverges
   wherever ``w_max dt`` is past 2, and the guard says so.
@@ -42,7 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as p
-from scipy.linalg import expm
+from scipy.linalg import expm, matrix_balance
 
 from softsim.errors import SoftsimError
 from softsim.physics.actuation import ChannelBank
@@ -61,7 +64,7 @@ CONTACT_DAMPING_N_S_M = 10.0
 # depends on the pose: an undamped finger released from an 86 deg curl gained 90 % energy in
 # 10 s at 1.5 and 6 % at 1.0, so 1.0 it is.
 SCALED_OMEGA_DT = 1.0
-# rk4 substeps keep w_max h below this (see _rk4_substeps_needed).
+# rk4: modes past this w h must be damped within a substep (see _rk4_substeps_needed).
 RK4_OMEGA_DT = 5.0
 
 
@@ -167,7 +170,7 @@ class SoftJointSolver:
         from its contact-aware solve, external forces included); (3) external forces are
         applied (explicit schemes); (4) pybullet steps; (5) the state is read and checked.
         For ``rk4`` the solver integrates the whole step itself (its substeps are internal):
-        (1) pressures; (2) Lawson RK4 to the end of the step; (3) the torque landing pybullet
+        (1) pressures; (2) exponential RK4 to the end of the step; (3) the torque landing pybullet
         there is set; (4) pybullet steps once; (5) the RK4 state is written back, read, checked.
         """
         if self.settings.integrator == "rk4":
@@ -243,66 +246,45 @@ class SoftJointSolver:
     # --- rk4 -----------------------------------------------------------------------------------
 
     def _rk4_handover(self, rest):
-        """Integrate the fingers over one step; the torque landing pybullet there, and the state.
-
-        Each substep is Lawson's integrating-factor RK4: the chain linearised about the
-        substep's start (mass matrix frozen, springs, dampers and rest positions) is advanced
-        exactly by its matrix exponential, and the remainder (the change of the mass matrix,
-        Coriolis and centrifugal terms, external forces) by classical RK4, re-evaluated at every
-        stage. The stiff part therefore costs no stability and the scheme stays fourth order.
-        """
+        """Integrate the fingers over one step; the torque landing pybullet there, and the state."""
         full_q, full_v = self._full_state()
         h = self.settings.dt_s / self.rk4_substeps
         q, v = self.q.copy(), self.v.copy()
         for sub in range(self.rk4_substeps):
-            q, v, mass, bias = self._lawson_rk4(full_q, full_v, q, v, rest, h)
+            q, v, mass, bias = self._exponential_rk4_substep(full_q, full_v, q, v, rest, h)
             if sub == 0:
                 mass0, bias0 = mass, bias
         dt = self.settings.dt_s
         torque = mass0 @ (q - self.q - dt * self.v) / dt**2 + bias0
         return torque, (q, v)
 
-    def _lawson_rk4(self, full_q, full_v, q, v, rest, h):
-        """One Lawson RK4 substep of length ``h`` from (q, v); also M and bias at the start."""
+    def _exponential_rk4_substep(self, full_q, full_v, q, v, rest, h):
+        """One substep of length ``h`` from (q, v); also M and bias at its start.
+
+        The chain is written exactly as y' = G(y) [y; 1], G holding the springs, dampers and
+        the mass matrix, bias (gravity, Coriolis), rest positions and external forces at y.
+        Classical RK4's four stages, in commutator-free form (Celledoni, Marthinsen and Owren's
+        CF4): each stage advances the state by the matrix exponential of a combination of the
+        stage generators, re-evaluated at every stage, and RK4's weights 1/6, 1/3, 1/3, 1/6
+        are split over two exponentials. Fourth order, and the stiff springs never meet an
+        explicit step: a linear chain with frozen mass matrix is advanced exactly.
+        """
         n = len(q)
-        y0 = np.concatenate([q, v])
-        f0, mass, bias = self._derivative(full_q, full_v, y0, rest)
-        minv = np.linalg.inv(mass)
-        # The chain linearised at the substep's start as an affine system y' = A y + a, with a
-        # chosen so that A y0 + a = F(y0): the constant forcing (rest positions, external
-        # forces, bias) then sits in the exactly integrated part, where a stiff mode settles on
-        # its true equilibrium; the remainder vanishes at y0.
-        a_mat = np.zeros((2 * n, 2 * n))
-        a_mat[:n, n:] = np.eye(n)
-        a_mat[n:, :n] = -minv * self.stiffness[None, :]
-        a_mat[n:, n:] = -minv @ self.damping
-        a_vec = f0 - a_mat @ y0
-        augmented = np.zeros((2 * n + 1, 2 * n + 1))
-        augmented[: 2 * n, : 2 * n] = a_mat
-        augmented[: 2 * n, 2 * n] = a_vec
-        half = expm(0.5 * h * augmented)
-        full = half @ half
+        y0 = np.append(np.concatenate([q, v]), 1.0)
+        g1, mass, bias = self._generator(full_q, full_v, y0[:-1], rest)
+        y2 = _expm_balanced(0.5 * h * g1) @ y0
+        g2 = self._generator(full_q, full_v, y2[:-1], rest)[0]
+        y3 = _expm_balanced(0.5 * h * g2) @ y0
+        g3 = self._generator(full_q, full_v, y3[:-1], rest)[0]
+        y4 = _expm_balanced(0.5 * h * (2.0 * g3 - g1)) @ y2
+        g4 = self._generator(full_q, full_v, y4[:-1], rest)[0]
+        first = _expm_balanced(h * (g1 / 4 + g2 / 6 + g3 / 6 - g4 / 12))
+        second = _expm_balanced(h * (-g1 / 12 + g2 / 6 + g3 / 6 + g4 / 4))
+        y1 = second @ (first @ y0)
+        return y1[:n], y1[n:2 * n], mass, bias
 
-        def propagate(propagator, y):  # exp(A t) applied to a state, with the affine part
-            return propagator[: 2 * n, : 2 * n] @ y + propagator[: 2 * n, 2 * n]
-
-        def turn(propagator, k):  # exp(A t) applied to a rate
-            return propagator[: 2 * n, : 2 * n] @ k
-
-        def remainder(y, f=None):  # what the linear part leaves out: F(y) - (A y + a)
-            if f is None:
-                f = self._derivative(full_q, full_v, y, rest)[0]
-            return f - (a_mat @ y + a_vec)
-
-        k1 = remainder(y0, f0)
-        k2 = remainder(propagate(half, y0 + 0.5 * h * k1))
-        k3 = remainder(propagate(half, y0) + 0.5 * h * k2)
-        k4 = remainder(propagate(full, y0) + h * turn(half, k3))
-        y1 = propagate(full, y0) + h / 6.0 * (turn(full, k1) + 2.0 * turn(half, k2 + k3) + k4)
-        return y1[:n], y1[n:], mass, bias
-
-    def _derivative(self, full_q, full_v, y, rest):
-        """Rate of the soft-DOF state y = (q, v) with the arm held still; also M and bias."""
+    def _generator(self, full_q, full_v, y, rest):
+        """G with y' = G [y; 1] at the soft-DOF state y = (q, v), the arm held still; M, bias."""
         n = len(self._joints)
         q, v = y[:n], y[n:]
         full_q = full_q.copy()
@@ -311,8 +293,18 @@ class SoftJointSolver:
         full_q[cols] = q
         full_v[cols] = v
         mass, bias = self._mass_and_bias(full_q, full_v)
-        torque = -self.stiffness * (q - rest) - self.damping @ v + self._external_torque(full_q)
-        return np.concatenate([v, np.linalg.solve(mass, torque - bias)]), mass, bias
+        minv = np.linalg.inv(mass)
+        g = np.zeros((2 * n + 1, 2 * n + 1))
+        g[:n, n:2 * n] = np.eye(n)
+        g[n:2 * n, :n] = -minv * self.stiffness[None, :]
+        g[n:2 * n, n:2 * n] = -minv @ self.damping
+        g[n:2 * n, 2 * n] = minv @ (self.stiffness * rest + self._external_torque(full_q) - bias)
+        return g, mass, bias
+
+    def _derivative(self, full_q, full_v, y, rest):
+        """Rate of the soft-DOF state y = (q, v) with the arm held still; also M and bias."""
+        g, mass, bias = self._generator(full_q, full_v, y, rest)
+        return g[:-1] @ np.append(y, 1.0), mass, bias
 
     def _mass_and_bias(self, full_q, full_v):
         """Soft-DOF block of the mass matrix and the soft-DOF bias (gravity, Coriolis) at a
@@ -385,12 +377,25 @@ class SoftJointSolver:
         return rows
 
     def _rk4_substeps_needed(self, mass) -> int:
-        """Substeps per step for rk4: the exponential takes the stiff linear part at any step,
-        but the remainder (the mass matrix changing under a vibrating high mode) is integrated
-        explicitly; measured on the real finger, it stays stable undamped at w_max h <= 5."""
-        omega2 = np.linalg.eigvals(np.linalg.solve(mass, np.diag(self.stiffness))).real
-        omega_max = math.sqrt(max(float(np.max(omega2)), 0.0))
-        return max(1, math.ceil(omega_max * self.settings.dt_s / RK4_OMEGA_DT))
+        """Substeps per step for rk4. The exponentials take any mode that the damping quenches
+        at any step, but a mode ringing faster than the stages can follow (w h > 5) feeds its
+        error back through the stage-wise mass matrix and grows unless damped: measured, an
+        undamped finger blows up at w_max h = 21 and holds at 5, a damped one holds at 1 substep
+        up to w_max h = 55000. So the substep is the longest over which every mode faster than
+        w h = 5 loses at least half its amplitude."""
+        n = len(self.stiffness)
+        rate = np.zeros((2 * n, 2 * n))
+        rate[:n, n:] = np.eye(n)
+        rate[n:, :n] = -np.linalg.solve(mass, np.diag(self.stiffness))
+        rate[n:, n:] = -np.linalg.solve(mass, self.damping)
+        modes = np.linalg.eigvals(rate)
+        dt = self.settings.dt_s
+        for substeps in range(self.settings.substeps, 10**7):
+            h = dt / substeps
+            fast = np.abs(modes.imag) * h > RK4_OMEGA_DT
+            if np.all(modes.real[fast] * h <= -math.log(2.0)):
+                return substeps
+        raise SoftsimError("rk4 cannot resolve this chain's highest mode; use scaled or implicit")
 
     def _external_torque(self, full_q) -> np.ndarray:
         """Generalised soft-joint torque J^T F of the external forces at configuration full_q."""
@@ -589,3 +594,11 @@ def _apply_force(physics_client: int, body: int, ext: ExternalForce) -> None:
                               physicsClientId=physics_client)[0]
     p.applyExternalForce(body, ext.link, ext.force_n, position, p.WORLD_FRAME,
                          physicsClientId=physics_client)
+
+
+def _expm_balanced(matrix: np.ndarray) -> np.ndarray:
+    """exp(matrix), computed on its diagonally balanced form: a stiff chain's generator mixes
+    rad/s and rad/s^2 entries many orders of magnitude apart, where plain scaling and squaring
+    loses its accuracy."""
+    balanced, (scale, _) = matrix_balance(matrix, permute=False, separate=True)
+    return expm(balanced) * scale[:, None] / scale[None, :]

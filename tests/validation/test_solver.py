@@ -223,13 +223,18 @@ def test_euler_diverges_exactly_where_the_explicit_step_is_unstable():
             assert "joint" in result.reason or "energy" in result.reason or "non-finite" in result.reason
 
 
-def test_rk4_at_1_240_never_diverges_on_the_affordable_cells():
-    """rk4 is stable wherever it runs, but its substeps grow with the stiffest mode (the
-    stiffest-lightest corner needs about 11k per step); CI runs the cells needing at most 5,
-    `softsim bench stability --integrator rk4` the whole grid."""
+def test_rk4_at_1_240_holds_every_damped_cell_at_one_substep():
+    """The exponential stages take the stiff springs at any step: every damped cell of the
+    grid at 1/240 s (E up to 1e8 Pa, 50 segments, segments 100x lighter) runs at one substep
+    per step without diverging. Undamped chains need substeps (see docs/solver.md)."""
     from softsim.bench.stability import grid, run_cell
 
-    affordable = [c for c in grid() if c.dt_s == pytest.approx(1 / 240)
-                  and c.youngs_modulus_pa <= 1e6 and c.segments <= 10 and c.density_kg_m3 >= 1000]
-    results = [run_cell(DESCRIPTION, "rk4", cell, duration_s=0.25) for cell in affordable]
+    damped = [c for c in grid() if c.dt_s == pytest.approx(1 / 240) and c.damping_ratio > 0]
+    for cell in damped:
+        model = finger_model(DESCRIPTION, overrides=FingerOverrides(
+            segments=cell.segments, youngs_modulus_pa=cell.youngs_modulus_pa,
+            density_kg_m3=cell.density_kg_m3, damping_ratio=cell.damping_ratio))
+        with FingerRig(model, SolverSettings(integrator="rk4")) as rig:
+            assert rig.solver.rk4_substeps == 1, cell
+    results = [run_cell(DESCRIPTION, "rk4", cell, duration_s=0.25) for cell in damped]
     assert [r.reason for r in results if r.verdict == "diverged"] == []
