@@ -70,7 +70,7 @@ def grid() -> list[Cell]:
 # The stiffest, finest, lightest, undamped finger: highest mode near 1.3e7 rad/s.
 CORNER = Cell(youngs_modulus_pa=1e8, segments=50, damping_ratio=0.0, density_kg_m3=10.0)
 # rk4 cells needing more substeps per step than this are reported, not run (the corner needs
-# about 11k: hours of wall time).
+# 2612: hours of wall time).
 MAX_RK4_SUBSTEPS = 1000
 
 
@@ -96,9 +96,7 @@ class CellResult:
 def run_cell(description: Path, integrator: str, cell: Cell, duration_s: float = 3.0,
              tolerance_deg: float = 2.0, max_rk4_substeps: int = MAX_RK4_SUBSTEPS) -> CellResult:
     """Run one cell of the grid and classify it."""
-    model = finger_model(description, overrides=FingerOverrides(
-        segments=cell.segments, youngs_modulus_pa=cell.youngs_modulus_pa,
-        density_kg_m3=cell.density_kg_m3, damping_ratio=cell.damping_ratio))
+    model = cell_model(description, cell)
     settings = SolverSettings(integrator=integrator, dt_s=cell.dt_s)
     start = time.perf_counter()
     verdict, reason, error_deg = "stable", "", math.nan
@@ -135,6 +133,13 @@ def run_cell(description: Path, integrator: str, cell: Cell, duration_s: float =
     return CellResult(integrator=integrator, **asdict(cell), explicit_spectral_radius=radius,
                       verdict=verdict, reason=reason,
                       tip_angle_error_deg=error_deg, wall_s=time.perf_counter() - start)
+
+
+def cell_model(description: Path, cell: Cell):
+    """The description's first finger with the cell's material, segments and damping."""
+    return finger_model(description, overrides=FingerOverrides(
+        segments=cell.segments, youngs_modulus_pa=cell.youngs_modulus_pa,
+        density_kg_m3=cell.density_kg_m3, damping_ratio=cell.damping_ratio))
 
 
 class _NotRun(Exception):

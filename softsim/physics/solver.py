@@ -301,11 +301,6 @@ class SoftJointSolver:
         g[n:2 * n, 2 * n] = minv @ (self.stiffness * rest + self._external_torque(full_q) - bias)
         return g, mass, bias
 
-    def _derivative(self, full_q, full_v, y, rest):
-        """Rate of the soft-DOF state y = (q, v) with the arm held still; also M and bias."""
-        g, mass, bias = self._generator(full_q, full_v, y, rest)
-        return g[:-1] @ np.append(y, 1.0), mass, bias
-
     def _mass_and_bias(self, full_q, full_v):
         """Soft-DOF block of the mass matrix and the soft-DOF bias (gravity, Coriolis) at a
         configuration, the arm's acceleration taken as zero."""

@@ -44,6 +44,7 @@ from softsim.task.batch import (
     SUMMARY_CSV,
     TRIALS_CSV,
     ObjectSummary,
+    ResultFiles,
     csv_text,
     read_complete_rows,
     summary_columns,
@@ -70,7 +71,7 @@ class PointSummary:
 
 
 @dataclass(frozen=True)
-class SweepSummary:
+class SweepSummary(ResultFiles):
     """What a sweep produced."""
 
     out_dir: Path
@@ -79,14 +80,6 @@ class SweepSummary:
     trials_resumed: int
     trials_retried: int
     plots: tuple[Path, ...]
-
-    @property
-    def trials_csv(self) -> Path:
-        return self.out_dir / TRIALS_CSV
-
-    @property
-    def summary_csv(self) -> Path:
-        return self.out_dir / SUMMARY_CSV
 
 
 def trial_columns(sweep: Sweep) -> tuple[str, ...]:

@@ -84,14 +84,8 @@ class ObjectSummary:
     median_wall_time_s: float
 
 
-@dataclass(frozen=True)
-class BatchSummary:
-    """What a batch produced: the per-object table and where the files are."""
-
-    out_dir: Path
-    objects: tuple[ObjectSummary, ...]
-    trials_run: int
-    trials_resumed: int
+class ResultFiles:
+    """Where a batch's or a sweep's tables are, in its ``out_dir``."""
 
     @property
     def trials_csv(self) -> Path:
@@ -100,6 +94,16 @@ class BatchSummary:
     @property
     def summary_csv(self) -> Path:
         return self.out_dir / SUMMARY_CSV
+
+
+@dataclass(frozen=True)
+class BatchSummary(ResultFiles):
+    """What a batch produced: the per-object table and where the files are."""
+
+    out_dir: Path
+    objects: tuple[ObjectSummary, ...]
+    trials_run: int
+    trials_resumed: int
 
 
 def wilson_interval(successes: int, trials: int, z: float = WILSON_Z) -> tuple[float, float]:

@@ -117,7 +117,8 @@ def _reference_trajectory(duration_s: float) -> np.ndarray:
         full_q, full_v = solver._full_state()
         rest = solver.channels.rest_angles()
         y0 = np.concatenate([solver.q, solver.v])
-        solution = solve_ivp(lambda t, y: solver._derivative(full_q, full_v, y, rest)[0],
+        solution = solve_ivp(lambda t, y: solver._generator(full_q, full_v, y, rest)[0][:-1]
+                             @ np.append(y, 1.0),
                              (0.0, duration_s), y0, method="DOP853", rtol=1e-12, atol=1e-14)
         return solution.y[: len(solver.q), -1]
 
@@ -227,14 +228,11 @@ def test_rk4_at_1_240_holds_every_damped_cell_at_one_substep():
     """The exponential stages take the stiff springs at any step: every damped cell of the
     grid at 1/240 s (E up to 1e8 Pa, 50 segments, segments 100x lighter) runs at one substep
     per step without diverging. Undamped chains need substeps (see docs/solver.md)."""
-    from softsim.bench.stability import grid, run_cell
+    from softsim.bench.stability import cell_model, grid, run_cell
 
     damped = [c for c in grid() if c.dt_s == pytest.approx(1 / 240) and c.damping_ratio > 0]
     for cell in damped:
-        model = finger_model(DESCRIPTION, overrides=FingerOverrides(
-            segments=cell.segments, youngs_modulus_pa=cell.youngs_modulus_pa,
-            density_kg_m3=cell.density_kg_m3, damping_ratio=cell.damping_ratio))
-        with FingerRig(model, SolverSettings(integrator="rk4")) as rig:
+        with FingerRig(cell_model(DESCRIPTION, cell), SolverSettings(integrator="rk4")) as rig:
             assert rig.solver.rk4_substeps == 1, cell
     results = [run_cell(DESCRIPTION, "rk4", cell, duration_s=0.25) for cell in damped]
     assert [r.reason for r in results if r.verdict == "diverged"] == []
