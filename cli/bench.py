@@ -152,10 +152,15 @@ def frequency(description, finger, integrator, dt_s, substeps, segments, out_dir
               help="Simulated time per cell (s).")
 @click.option("--max-rk4-substeps", type=click.IntRange(min=1), default=MAX_RK4_SUBSTEPS,
               show_default=True,
-              help="rk4 cells needing more substeps per step are reported 'not run'.")
+              help="rk4 cells needing more substeps per step at the start are reported 'not run'; "
+                   "past it later, diverged.")
+@click.option("--rk4-tolerance", "rk4_tolerance_rad", type=float,
+              default=SolverSettings.rk4_tolerance_rad, show_default=True,
+              help="rk4's local error per step (rad) held by step doubling; 'inf' keeps its "
+                   "substeps at the count the modes need.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=DEFAULT_OUT, show_default=True, help="Folder for the CSV and PNG.")
-def stability(description, integrators, duration_s, max_rk4_substeps, out_dir):
+def stability(description, integrators, duration_s, max_rk4_substeps, rk4_tolerance_rad, out_dir):
     """Every integrator at the extremes: E 1e4..1e8 Pa, 2..50 segments, dt 1/60..1/4000 s,
     damping ratio 0..1, zero to full pressure, very light and very heavy segments.
 
@@ -171,14 +176,16 @@ def stability(description, integrators, duration_s, max_rk4_substeps, out_dir):
 
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise SoftsimError("must be > 0 s", field_path="--duration")
+    if not rk4_tolerance_rad > 0:
+        raise SoftsimError("must be > 0 rad (or inf)", field_path="--rk4-tolerance")
     finger_model(description)  # bad input fails here, before any cell runs
     rows = [r.as_dict() for r in run_grid(description, integrators or INTEGRATORS, duration_s,
-                                          max_rk4_substeps)]
+                                          max_rk4_substeps, rk4_tolerance_rad)]
     write_csv(out_dir / "stability.csv", rows)
     save_figure(stability_figure(rows), out_dir / "stability.png")
     click.echo(format_table(rows, ["integrator", "youngs_modulus_pa", "segments", "dt_s",
                                    "damping_ratio", "pressure_fraction", "density_kg_m3",
-                                   "explicit_spectral_radius", "verdict", "reason"]))
+                                   "explicit_spectral_radius", "verdict", "substeps", "reason"]))
 
 
 @bench.command()

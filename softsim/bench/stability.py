@@ -10,8 +10,9 @@ and steps the channel to the cell's pressure, then runs for ``duration_s``. A ce
   averaged over the last quarter is more than ``tolerance_deg`` from the calibrated free angle
   (statics do not depend on the integrator),
 - ``stable`` otherwise,
-- ``not run`` when ``rk4`` would need more than ``max_rk4_substeps`` substeps per step (an
-  undamped chain whose highest mode the step cannot follow; the reason gives the count).
+- ``not run`` when ``rk4`` would need more than ``max_rk4_substeps`` substeps per step from the
+  start (an undamped chain whose highest mode the step cannot follow; the reason gives the
+  count); if its step doubling asks for more later, the guard reports it diverged.
 
 Each cell also records the spectral radius of the naive explicit step (pybullet's own
 integration of the linearised chain with springs and dampers as torques, true inertia): above 1,
@@ -86,6 +87,7 @@ class CellResult:
     explicit_spectral_radius: float
     verdict: str
     reason: str
+    substeps: int  # per step at the end of the run (rk4 adapts them)
     tip_angle_error_deg: float
     wall_s: float
 
@@ -94,12 +96,14 @@ class CellResult:
 
 
 def run_cell(description: Path, integrator: str, cell: Cell, duration_s: float = 3.0,
-             tolerance_deg: float = 2.0, max_rk4_substeps: int = MAX_RK4_SUBSTEPS) -> CellResult:
+             tolerance_deg: float = 2.0, max_rk4_substeps: int = MAX_RK4_SUBSTEPS,
+             rk4_tolerance_rad: float = SolverSettings.rk4_tolerance_rad) -> CellResult:
     """Run one cell of the grid and classify it."""
     model = cell_model(description, cell)
-    settings = SolverSettings(integrator=integrator, dt_s=cell.dt_s)
+    settings = SolverSettings(integrator=integrator, dt_s=cell.dt_s, rk4_max_substeps=max_rk4_substeps,
+                              rk4_tolerance_rad=rk4_tolerance_rad)
     start = time.perf_counter()
-    verdict, reason, error_deg = "stable", "", math.nan
+    verdict, reason, error_deg, substeps = "stable", "", math.nan, settings.substeps
     with FingerRig(model, SolverSettings(integrator="euler", dt_s=cell.dt_s)) as rig:
         radius = explicit_spectral_radius(rig.solver._soft_mass_matrix(), rig.solver.stiffness,
                                           rig.solver.damping, cell.dt_s)
@@ -116,6 +120,7 @@ def run_cell(description: Path, integrator: str, cell: Cell, duration_s: float =
             angles = []
             for k in range(steps):
                 solver.step()
+                substeps = solver.rk4_substeps if integrator == "rk4" else settings.substeps
                 if k >= 3 * steps // 4:
                     angles.append(rig.tip_angle_rad())
             error_deg = math.degrees(abs(float(np.mean(angles)) - target))
@@ -131,7 +136,7 @@ def run_cell(description: Path, integrator: str, cell: Cell, duration_s: float =
     except _NotRun as not_run:
         verdict, reason = "not run", str(not_run)
     return CellResult(integrator=integrator, **asdict(cell), explicit_spectral_radius=radius,
-                      verdict=verdict, reason=reason,
+                      verdict=verdict, reason=reason, substeps=substeps,
                       tip_angle_error_deg=error_deg, wall_s=time.perf_counter() - start)
 
 
@@ -153,7 +158,9 @@ def _true_first_frequency_hz(model) -> float:
 
 
 def run_grid(description: Path, integrators=INTEGRATORS, duration_s: float = 3.0,
-             max_rk4_substeps: int = MAX_RK4_SUBSTEPS) -> list[CellResult]:
+             max_rk4_substeps: int = MAX_RK4_SUBSTEPS,
+             rk4_tolerance_rad: float = SolverSettings.rk4_tolerance_rad) -> list[CellResult]:
     """Every integrator over the whole grid."""
-    return [run_cell(description, i, cell, duration_s, max_rk4_substeps=max_rk4_substeps)
+    return [run_cell(description, i, cell, duration_s, max_rk4_substeps=max_rk4_substeps,
+                     rk4_tolerance_rad=rk4_tolerance_rad)
             for i in integrators for cell in grid()]

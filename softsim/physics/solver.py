@@ -7,7 +7,7 @@ how they are integrated. Integrators (``SolverSettings.integrator``):
 
 - ``scaled`` (default): explicit spring torques handed to pybullet, with each finger's segment
   rotational inertia inflated just enough that the chain's highest mode fits the step
-  (``w_max dt <= 1.5`` and a spectral radius of the step <= 1). pybullet's own contact then
+  (``w_max dt <= 1`` and a spectral radius of the step <= 1). pybullet's own contact then
   balances the true elastic force, so grasps get friction that scales with the real normal
   force. Statics are exact (inertia does not enter them); dynamics are slowed (the first
   bending frequency falls, stated by ``first_frequency_hz``).
@@ -24,6 +24,8 @@ how they are integrated. Integrators (``SolverSettings.integrator``):
   generators, mass matrix and velocity-dependent bias re-evaluated at every stage. The stiff
   springs are never stepped explicitly, so a damped chain needs no substeps at any stiffness;
   an undamped one takes substeps until its stage errors cannot ring (``_rk4_substeps_needed``).
+  On top, step doubling every ``RK4_CHECK_STEPS`` steps holds the local error to
+  ``rk4_tolerance_rad``, raising or lowering the substeps as the motion asks.
   pybullet is handed a torque that lands it on the RK4 position, and the RK4 state is then
   written back. Accurate in free motion (true frequency, fourth order); in contact the
   hand-over is fragile (DESIGN.md section 2), the guard reports it.
@@ -49,7 +51,7 @@ from scipy.linalg import expm, matrix_balance
 
 from softsim.errors import SoftsimError
 from softsim.physics.actuation import ChannelBank
-from softsim.physics.guard import GuardLimits, check
+from softsim.physics.guard import Diverged, GuardLimits, check
 from softsim.physics.soft_joints import SoftJointTable, movable_joints
 
 INTEGRATORS = ("scaled", "implicit", "rk4", "euler", "rigid")
@@ -66,6 +68,8 @@ CONTACT_DAMPING_N_S_M = 10.0
 SCALED_OMEGA_DT = 1.0
 # rk4: modes past this w h must be damped within a substep (see _rk4_substeps_needed).
 RK4_OMEGA_DT = 5.0
+# rk4: the local error is estimated by step doubling every this many steps (a quarter more work).
+RK4_CHECK_STEPS = 8
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,11 @@ class SolverSettings:
     # Explicit schemes: pybullet steps per step (each dt_s / substeps). rk4: the least number of
     # internal substeps (more are taken where the stiffest mode needs them).
     substeps: int = 1
+    # rk4: the local error allowed per step, max(|dq|, dt |dv|) in rad, estimated by step
+    # doubling; the substeps double until it holds (up to rk4_max_substeps, past which the
+    # step is reported diverged) and halve back where half would hold. inf: substeps fixed.
+    rk4_tolerance_rad: float = 1e-3
+    rk4_max_substeps: int = 4096
     guard: GuardLimits = field(default_factory=GuardLimits)
 
     def __post_init__(self) -> None:
@@ -89,6 +98,8 @@ class SolverSettings:
             raise SoftsimError("must be > 0 s", field_path="dt_s")
         if self.substeps < 1:
             raise SoftsimError("must be >= 1", field_path="substeps")
+        if not self.rk4_tolerance_rad > 0:
+            raise SoftsimError("must be > 0 rad (inf keeps the substeps fixed)", field_path="rk4_tolerance_rad")
 
 
 @dataclass(frozen=True)
@@ -135,6 +146,8 @@ class SoftJointSolver:
         self.rk4_substeps = (
             max(settings.substeps, self._rk4_substeps_needed(mass)) if settings.integrator == "rk4" else 1
         )
+        self._rk4_least_substeps = self.rk4_substeps
+        self._rk4_steps = 0
         self._rigid_torque_cap = self._rigid_torque_caps()
         energy_bound = settings.guard.max_energy_j
         if not np.isfinite(energy_bound):
@@ -248,15 +261,48 @@ class SoftJointSolver:
     def _rk4_handover(self, rest):
         """Integrate the fingers over one step; the torque landing pybullet there, and the state."""
         full_q, full_v = self._full_state()
-        h = self.settings.dt_s / self.rk4_substeps
-        q, v = self.q.copy(), self.v.copy()
-        for sub in range(self.rk4_substeps):
-            q, v, mass, bias = self._exponential_rk4_substep(full_q, full_v, q, v, rest, h)
-            if sub == 0:
-                mass0, bias0 = mass, bias
+        q, v, mass0, bias0 = self._rk4_integrate(full_q, full_v, rest, self.rk4_substeps)
+        if self._rk4_steps % RK4_CHECK_STEPS == 0 and math.isfinite(self.settings.rk4_tolerance_rad):
+            q, v = self._rk4_adapt_substeps(full_q, full_v, rest, (q, v))
+        self._rk4_steps += 1
         dt = self.settings.dt_s
         torque = mass0 @ (q - self.q - dt * self.v) / dt**2 + bias0
         return torque, (q, v)
+
+    def _rk4_integrate(self, full_q, full_v, rest, substeps: int):
+        """The present state advanced by one step in ``substeps`` substeps; M and bias at its start."""
+        h = self.settings.dt_s / substeps
+        q, v = self.q.copy(), self.v.copy()
+        for sub in range(substeps):
+            q, v, mass, bias = self._exponential_rk4_substep(full_q, full_v, q, v, rest, h)
+            if sub == 0:
+                mass0, bias0 = mass, bias
+        return q, v, mass0, bias0
+
+    def _rk4_adapt_substeps(self, full_q, full_v, rest, coarse):
+        """Step doubling: the step taken again with twice the substeps estimates the local error
+        of the coarse one. The substeps double while it is past the tolerance, and halve (not
+        below the count the modes need) while half of them would hold it (fourth order: half
+        the substeps, 16x the error, and a margin of 2). Returns the finer state."""
+        tolerance = self.settings.rk4_tolerance_rad
+        least = self._rk4_least_substeps
+        while True:
+            fine = self._rk4_integrate(full_q, full_v, rest, 2 * self.rk4_substeps)[:2]
+            error = np.maximum(np.abs(coarse[0] - fine[0]), self.settings.dt_s * np.abs(coarse[1] - fine[1]))
+            if error.max() <= tolerance:
+                break
+            if 2 * self.rk4_substeps > self.settings.rk4_max_substeps:
+                raise Diverged(
+                    f"rk4 local error {error.max():.2g} rad past the tolerance {tolerance:g} at "
+                    f"{self.rk4_substeps} substeps per step; twice that is past the most allowed "
+                    f"({self.settings.rk4_max_substeps})",
+                    self.time_s, self.table.names[int(np.argmax(error))])
+            self.rk4_substeps *= 2
+            least = self.rk4_substeps  # just found too few: no halving back in this step
+            coarse = fine
+        if 32.0 * error.max() < tolerance and self.rk4_substeps // 2 >= least:
+            self.rk4_substeps //= 2
+        return fine
 
     def _exponential_rk4_substep(self, full_q, full_v, q, v, rest, h):
         """One substep of length ``h`` from (q, v); also M and bias at its start.

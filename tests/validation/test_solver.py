@@ -12,6 +12,7 @@ from scipy.integrate import solve_ivp
 from softsim.bench.measurements import deflection, free_vibration, pinch_box, wrap_cylinder
 from softsim.bench.rig import FingerOverrides, FingerRig, finger_model, gripper_model
 from softsim.physics import references
+from softsim.errors import SoftsimError
 from softsim.physics.guard import Diverged
 from softsim.physics.solver import SolverSettings
 
@@ -128,8 +129,9 @@ def test_rk4_is_fourth_order_euler_and_implicit_first_order():
     reference = _reference_trajectory(duration)
     dt = 1 / 240
 
-    def error(integrator, substeps):
-        settings = SolverSettings(integrator=integrator, dt_s=dt, substeps=substeps)
+    def error(integrator, substeps):  # rk4 at fixed substeps: no step doubling
+        settings = SolverSettings(integrator=integrator, dt_s=dt, substeps=substeps,
+                                  rk4_tolerance_rad=math.inf)
         return np.max(np.abs(_released_finger_trajectory(settings, duration) - reference))
 
     rk4 = [error("rk4", k) for k in (8, 16, 32)]
@@ -227,12 +229,48 @@ def test_euler_diverges_exactly_where_the_explicit_step_is_unstable():
 def test_rk4_at_1_240_holds_every_damped_cell_at_one_substep():
     """The exponential stages take the stiff springs at any step: every damped cell of the
     grid at 1/240 s (E up to 1e8 Pa, 50 segments, segments 100x lighter) runs at one substep
-    per step without diverging. Undamped chains need substeps (see docs/solver.md)."""
+    per step without diverging, its step doubling off. Undamped chains need substeps (see
+    docs/solver.md)."""
     from softsim.bench.stability import cell_model, grid, run_cell
 
     damped = [c for c in grid() if c.dt_s == pytest.approx(1 / 240) and c.damping_ratio > 0]
     for cell in damped:
         with FingerRig(cell_model(DESCRIPTION, cell), SolverSettings(integrator="rk4")) as rig:
             assert rig.solver.rk4_substeps == 1, cell
-    results = [run_cell(DESCRIPTION, "rk4", cell, duration_s=0.25) for cell in damped]
+    results = [run_cell(DESCRIPTION, "rk4", cell, duration_s=0.25, rk4_tolerance_rad=math.inf)
+               for cell in damped]
     assert [r.reason for r in results if r.verdict == "diverged"] == []
+    assert {r.substeps for r in results} == {1}
+
+
+def _released_undamped_finger(settings: SolverSettings, duration_s: float) -> int:
+    """The undamped realistic finger of the grid: released from its curl, stepped to full
+    pressure, run for ``duration_s``; returns the substeps per step it ended at."""
+    from softsim.bench.stability import Cell, cell_model
+
+    with FingerRig(cell_model(DESCRIPTION, Cell(damping_ratio=0.0)), settings) as rig:
+        _curl(rig)
+        rig.solver.channels.set_pressure([float(rig.solver.channels.max_pressure_pa[0])])
+        rig.run(duration_s)
+        return rig.solver.rk4_substeps
+
+
+def test_rk4_step_doubling_holds_the_undamped_finger_that_fixed_substeps_lose():
+    """Undamped, the chain whips its light tip around chaotically; at the substeps its modes
+    ask for (w_max h <= 5) the stage errors add up until it blows up within a second. Step
+    doubling sees the local error and raises the substeps until it holds."""
+    fixed = SolverSettings(integrator="rk4", rk4_tolerance_rad=math.inf)
+    with pytest.raises(Diverged):
+        _released_undamped_finger(fixed, 1.0)
+    assert _released_undamped_finger(SolverSettings(integrator="rk4"), 0.6) > 5
+
+
+def test_rk4_past_its_substep_budget_is_reported_diverged_with_the_reason():
+    capped = SolverSettings(integrator="rk4", rk4_max_substeps=8)
+    with pytest.raises(Diverged, match=r"rk4 local error .* past the tolerance .* most allowed \(8\)"):
+        _released_undamped_finger(capped, 0.1)
+
+
+def test_rk4_tolerance_must_be_positive():
+    with pytest.raises(SoftsimError, match="must be > 0 rad"):
+        SolverSettings(integrator="rk4", rk4_tolerance_rad=0.0)
