@@ -247,8 +247,7 @@ class _SceneLoop:
         self.scene = build_scene(scenario, belt.belt_speed_m_s, episode_s + 1.0)
         try:
             plan = plan_for(scenario, 0)
-            self.solver = self.scene.start(plan.start_rad, SolverSettings(
-                scenario.robot.integrator, self.dt_s, scenario.robot.substeps))
+            self.solver = self.scene.start(plan.start_rad, scenario.robot.solver_settings())
             yaw = math.atan2(belt.direction_xy[1], belt.direction_xy[0])
             for k in range(objects):
                 entry = scenario.objects[k % len(scenario.objects)]
@@ -438,7 +437,7 @@ def speed_rows(scenario, config: SpeedBenchConfig = SpeedBenchConfig(), log_fold
         rest = split.loop.wall_s - sum(t.wall_s for t in split.calls.values())
         rows.append(_row("split", "python", None, split.loop.sim_s, rest, ratio=rest / split.loop.wall_s,
                          note="solver, task layer, numpy: everything but the timed pybullet calls"))
-        settings = SolverSettings(scenario.robot.integrator, scenario.robot.dt_s, scenario.robot.substeps)
+        settings = scenario.robot.solver_settings()
         for rates in (scene_step_rates(scenario, config.step_count),
                       gripper_step_rates(scenario.robot.description, settings, 2 * config.step_count)):
             for case, rate in (("bare", rates.bare_steps_per_s), ("solver", rates.solver_steps_per_s),

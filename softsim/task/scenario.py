@@ -23,7 +23,7 @@ from pydantic import Field, field_validator, model_validator
 
 from softsim.description.model import resolve_path
 from softsim.errors import SoftsimError
-from softsim.physics.solver import INTEGRATORS
+from softsim.physics.solver import INTEGRATORS, SolverSettings
 from softsim.source import SourceDocument, StrictModel, dump_model, load_document, validate
 from softsim.world.objects import PYBULLET_DATA_PREFIX, load_library
 
@@ -51,7 +51,13 @@ class RobotConfig(StrictModel):
     overrides: DescriptionOverrides = Field(default_factory=DescriptionOverrides)
     integrator: str = Field("scaled", description=f"Soft-joint integrator: {', '.join(INTEGRATORS)}.")
     dt_s: float = Field(1.0 / 240.0, gt=0, le=0.02, description="Physics step (s).")
-    substeps: int = Field(1, ge=1, le=64, description="rk4 substeps per step.")
+    substeps: int = Field(
+        1, ge=1, le=64, description="pybullet steps per step (explicit schemes); rk4: its least substeps."
+    )
+    rk4_tolerance_rad: float = Field(
+        SolverSettings.rk4_tolerance_rad, gt=0,
+        description="rk4: local error per step (rad) its step doubling holds; .inf keeps substeps fixed.",
+    )
     solver_iterations: int = Field(
         10, ge=1, le=500, description="pybullet's contact solver iterations per step (its default is 50)."
     )
@@ -63,6 +69,10 @@ class RobotConfig(StrictModel):
         0.5, gt=0, le=1, description="Planned joint speeds stay below this share of the URDF limit."
     )
     max_joint_accel_rad_s2: float = Field(6.0, gt=0, description="Planned joint acceleration limit.")
+
+    def solver_settings(self) -> SolverSettings:
+        """The soft-joint solver's settings this robot is simulated with."""
+        return SolverSettings(self.integrator, self.dt_s, self.substeps, rk4_tolerance_rad=self.rk4_tolerance_rad)
 
     @field_validator("integrator")
     @classmethod

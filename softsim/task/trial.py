@@ -31,7 +31,6 @@ from softsim.control.arm import ArmController
 from softsim.control.pneumatic import PneumaticController
 from softsim.errors import SoftsimError
 from softsim.physics.guard import Diverged
-from softsim.physics.solver import SolverSettings
 from softsim.task.observer import TrialInfo
 from softsim.task.planner import ArmPlan, hold, plan_for
 from softsim.task.scenario import dump_scenario
@@ -193,7 +192,7 @@ def run_trial(scenario, spec: TrialSpec, observers=(), plan: ArmPlan | None = No
         scene = build_scene(scenario, draw.belt_speed_m_s, timeline_guess_s)
         plan = plan if plan is not None else plan_for(scenario, spec.object_index)
         timeline = _Timeline(scenario, plan, draw, dt)
-        solver = scene.start(plan.start_rad, SolverSettings(scenario.robot.integrator, dt, scenario.robot.substeps))
+        solver = scene.start(plan.start_rad, scenario.robot.solver_settings())
         belt = scenario.world.conveyor
         scene.add_object(obj, scenario.schedule.start_distance_m + draw.along_offset_m, draw.lateral_offset_m,
                          math.atan2(belt.direction_xy[1], belt.direction_xy[0]) + entry.yaw_rad + draw.yaw_offset_rad,
