@@ -111,7 +111,8 @@ def run_cell(description: Path, integrator: str, cell: Cell, duration_s: float =
         with FingerRig(model, settings) as rig:
             solver = rig.solver
             if integrator == "rk4" and solver.rk4_substeps > max_rk4_substeps:
-                raise _NotRun(f"needs {solver.rk4_substeps} rk4 substeps per step")
+                substeps = solver.rk4_substeps
+                raise _NotRun(f"needs {substeps} rk4 substeps per step")
             pressure = cell.pressure_fraction * float(solver.channels.max_pressure_pa[0])
             rig.bend_statically(0.5 * model.bending_stiffness_nm2 / model.length_m**2)
             solver.channels.set_pressure([pressure])
