@@ -26,9 +26,10 @@ class Diverged(Exception):
 class GuardLimits:
     """What counts as diverged.
 
-    ``max_speed`` bounds every soft DOF's speed (rad/s; m/s for stretch). The light tip segment
-    of a released undamped finger legitimately rings at a few hundred rad/s in the chain's
-    highest mode; a blow-up passes a thousand within a step or two. ``max_energy_j`` bounds the fingers'
+    ``max_speed`` bounds every soft DOF's speed (rad/s; m/s for stretch). A blow-up passes a
+    thousand within a step or two; real motion stays below, though not by much at the extreme:
+    the light tip segment of the realistic finger released undamped into a full-pressure step
+    whips chaotically, and scipy's DOP853 reaches 935 rad/s there. ``max_energy_j`` bounds the fingers'
     elastic plus kinetic energy: more than the energy stored with every joint bent by pi (times
     a margin) cannot have come from the pressure.
     """
