@@ -1,11 +1,12 @@
 """The planner: IK at the task's waypoints, residual checked, and smooth joint trajectories.
 
 Waypoints are fingertip-centre ("TCP") positions with the palm facing down, turned by a yaw
-about z; the palm frame sits ``tip_depth_m`` above the TCP. IK is pybullet's damped least
-squares on the arm joints (the fingers are not in the palm's chain), started from an explicit
-seed so the answer does not depend on the client's state, with joint limits and a rest pose
-for the null space; every solution is checked by forward kinematics, and a residual above
-``IK_TOLERANCE_M`` (or any joint outside its limits) is an error.
+about z; the palm frame sits ``tip_depth_m`` above the TCP. IK is a Levenberg-Marquardt
+iteration of our own on the arm-only model of the robot (``softsim.world.scene.arm_urdf_text``:
+the fingers are not in the palm's chain), within the joint limits, from an explicit seed (the
+previous knot), so the answer depends only on the waypoint and the seed; the forward kinematics
+of every solution is checked, and a residual above ``IK_TOLERANCE_M`` or
+``IK_ORIENTATION_TOLERANCE_RAD`` is an error.
 
 Motions are of two kinds, both sampled once at the physics step before the trial starts:
 
@@ -28,11 +29,21 @@ import numpy as np
 import pybullet as p
 
 from softsim.errors import SoftsimError
-from softsim.physics.soft_joints import movable_joints
+from softsim.physics.soft_joints import joint_indices_by_name, link_indices_by_name, movable_joints
 from softsim.source import SourceDocument
+from softsim.world.scene import compile_robot, connect, frame_pose, load_arm_body, load_robot
 
 IK_TOLERANCE_M = 1e-3
 IK_ORIENTATION_TOLERANCE_RAD = 0.02
+IK_STOP_M = 1e-6
+IK_STOP_RAD = 1e-5
+"""The IK iterates until the palm is this close (a thousandth of the tolerances: converged, not
+merely accepted); from the previous knot that takes two iterations."""
+IK_MAX_ITERATIONS = 100
+IK_MIN_DAMPING = 1e-6
+"""Levenberg-Marquardt damping after a good step, added to J^T J (eigenvalues about 0.04-3 at the
+task's poses): small enough for Gauss-Newton convergence, large enough for a finite step at a
+singular pose."""
 LINE_KNOT_SPACING_M = 0.01
 MIN_JERK_PEAK_SPEED = 1.875  # peak of ds/dt times T for s(t) = 10 u^3 - 15 u^4 + 6 u^5
 MIN_JERK_PEAK_ACCEL = 5.7735  # peak of d2s/dt2 times T^2
@@ -47,69 +58,93 @@ class Waypoint:
     yaw_rad: float
 
 
-class Kinematics:
-    """IK and FK of a loaded robot's arm, in that robot's client."""
+def _pose_error(got, target) -> np.ndarray:
+    """Position (m) and rotation vector (rad) from pose ``got`` to pose ``target``, world frame."""
+    _, turn = p.multiplyTransforms((0.0, 0.0, 0.0), target[1], *p.invertTransform((0.0, 0.0, 0.0), got[1]))
+    axis, w = np.array(turn[:3]), turn[3]
+    if w < 0.0:  # the same rotation the short way round
+        axis, w = -axis, -w
+    sine = float(np.linalg.norm(axis))
+    # atan2 of the vector part keeps small angles exact: an arccos of w (pybullet's
+    # getAxisAngleFromQuaternion) is off by up to 1e-3 rad on pybullet's float32 link orientations
+    rotation = axis * (2.0 * math.atan2(sine, w) / sine) if sine > 0.0 else np.zeros(3)
+    return np.concatenate([np.subtract(target[0], got[0]), rotation])
 
-    def __init__(self, robot, home_rad):
+
+class Kinematics:
+    """IK and FK of a robot's arm, on the arm-only body ``arm_body`` in the robot's client.
+
+    Only ``forward`` moves the arm-only body, and it sets every arm joint, so no answer depends on
+    an earlier call; the robot itself is never moved.
+    """
+
+    def __init__(self, robot, arm_body: int, home_rad):
         self.robot = robot
         self.client = robot.client
-        self.body = robot.body
-        movable = movable_joints(self.client, self.body)
-        self._movable = movable
-        self._arm_columns = [movable.index(j) for j in robot.arm_joints]
-        n = len(movable)
-        lower, upper = [-math.pi] * n, [math.pi] * n
-        rest = [0.0] * n
-        for col, lo, hi, h in zip(self._arm_columns, robot.lower_limits_rad, robot.upper_limits_rad, home_rad):
-            lower[col], upper[col], rest[col] = float(lo), float(hi), float(h)
-        self._lower, self._upper, self._rest = lower, upper, rest
-        self._ranges = [hi - lo for lo, hi in zip(lower, upper)]
+        self.body = arm_body
+        self.home_rad = np.asarray(home_rad, float)
+        joints = joint_indices_by_name(self.client, arm_body)
+        self._joints = [joints[name] for name in robot.compiled.arm_joint_names]
+        movable = movable_joints(self.client, arm_body)
+        self._columns = [movable.index(j) for j in self._joints]  # calculateJacobian's joint order
+        palm = robot.palm_in_link
+        self._palm_link = link_indices_by_name(self.client, arm_body)[palm.carrier]
+        inertial = p.getLinkState(arm_body, self._palm_link, physicsClientId=self.client)[2:4]
+        # calculateJacobian takes the point in the link's centre-of-mass frame, not its URDF frame
+        self._palm_in_com = p.multiplyTransforms(*p.invertTransform(*inertial), palm.xyz_m, palm.quat_xyzw)[0]
 
     def palm_pose(self, waypoint: Waypoint):
         """Palm frame position and orientation for a waypoint."""
         x, y, z = waypoint.tcp_xyz_m
         return (x, y, z + self.robot.tip_depth_m), p.getQuaternionFromEuler([0.0, 0.0, waypoint.yaw_rad])
 
-    def solve(self, waypoint: Waypoint, seed_rad) -> tuple[np.ndarray, float, float]:
-        """Arm joints reaching ``waypoint`` from ``seed_rad``; with position and angle residuals."""
-        position, orientation = self.palm_pose(waypoint)
-        current = list(self._rest)
-        for col, q in zip(self._arm_columns, seed_rad):
-            current[col] = float(q)
-        palm = self.robot.palm_in_link  # IK aims the carrier link's frame: the palm pose minus the offset
-        to_link = p.invertTransform(palm.xyz_m, palm.quat_xyzw)
-        link_position, link_orientation = p.multiplyTransforms(position, orientation, *to_link)
-        solution = p.calculateInverseKinematics(
-            self.body, self.robot.palm_link, link_position, link_orientation, lowerLimits=self._lower,
-            upperLimits=self._upper, jointRanges=self._ranges, restPoses=current,
-            currentPositions=current, maxNumIterations=200, residualThreshold=1e-7,
-            physicsClientId=self.client)
-        q = np.array([solution[c] for c in self._arm_columns])
-        got_position, got_orientation = self.forward(q)
-        position_error = float(np.linalg.norm(np.subtract(got_position, position)))
-        _, angle = p.getAxisAngleFromQuaternion(
-            p.getDifferenceQuaternion(got_orientation, orientation), physicsClientId=self.client)
-        return q, position_error, abs(angle)
-
     def forward(self, q_rad):
-        """Palm frame pose at arm joints ``q_rad`` (the robot's joint state is restored after)."""
-        saved = [p.getJointState(self.body, j, physicsClientId=self.client)[0] for j in self.robot.arm_joints]
-        for j, q in zip(self.robot.arm_joints, q_rad):
-            p.resetJointState(self.body, j, float(q), physicsClientId=self.client)
-        pose = self.robot.palm_pose()
-        for j, q in zip(self.robot.arm_joints, saved):
-            p.resetJointState(self.body, j, q, physicsClientId=self.client)
-        return pose
+        """Palm frame pose (world position, xyzw orientation) at arm joints ``q_rad``."""
+        p.resetJointStatesMultiDof(self.body, self._joints, [[float(q)] for q in q_rad],
+                                   physicsClientId=self.client)
+        return frame_pose(self.client, self.body, self._palm_link, self.robot.palm_in_link)
+
+    def _jacobian(self, q_rad) -> np.ndarray:
+        """The palm frame's 6 x 6 Jacobian (linear rows, then angular) at arm joints ``q_rad``."""
+        positions = np.zeros(len(self._columns))
+        positions[self._columns] = q_rad
+        zeros = [0.0] * len(positions)
+        linear, angular = p.calculateJacobian(self.body, self._palm_link, self._palm_in_com, positions.tolist(),
+                                              zeros, zeros, physicsClientId=self.client)
+        return np.vstack([linear, angular])[:, self._columns]
+
+    def solve(self, waypoint: Waypoint, seed_rad) -> tuple[np.ndarray, float, float]:
+        """Arm joints reaching ``waypoint`` from ``seed_rad`` within the joint limits; with the
+        position and angle residuals of their forward kinematics.
+
+        Levenberg-Marquardt on the six pose errors: a damped Gauss-Newton step, clipped to the
+        limits, is kept only if it lowers the error (the damping then shrinks; otherwise it grows
+        and the step is tried again shorter), until ``IK_STOP_M``/``IK_STOP_RAD`` or
+        ``IK_MAX_ITERATIONS``.
+        """
+        target = self.palm_pose(waypoint)
+        lower, upper = self.robot.lower_limits_rad, self.robot.upper_limits_rad
+        q = np.clip(np.asarray(seed_rad, float), lower, upper)
+        error = _pose_error(self.forward(q), target)
+        damping = IK_MIN_DAMPING
+        for _ in range(IK_MAX_ITERATIONS):
+            if np.linalg.norm(error[:3]) <= IK_STOP_M and np.linalg.norm(error[3:]) <= IK_STOP_RAD:
+                break
+            jacobian = self._jacobian(q)
+            step = np.linalg.solve(jacobian.T @ jacobian + damping * np.eye(len(q)), jacobian.T @ error)
+            trial = np.clip(q + step, lower, upper)
+            trial_error = _pose_error(self.forward(trial), target)
+            if trial_error @ trial_error < error @ error:
+                q, error, damping = trial, trial_error, max(damping / 10.0, IK_MIN_DAMPING)
+            else:
+                damping *= 10.0
+        return q, float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
 
     def reach(self, waypoint: Waypoint, seed_rad) -> np.ndarray:
-        """IK with the residual and limits checked; SoftsimError naming the waypoint otherwise."""
+        """IK with the residuals checked (the joints are within their limits by construction);
+        SoftsimError naming the waypoint otherwise."""
         q, position_error, angle_error = self.solve(waypoint, seed_rad)
-        for _ in range(3):  # a few restarts from the solution itself
-            if position_error <= IK_TOLERANCE_M and angle_error <= IK_ORIENTATION_TOLERANCE_RAD:
-                break
-            q, position_error, angle_error = self.solve(waypoint, q)
-        outside = (q < self.robot.lower_limits_rad - 1e-6) | (q > self.robot.upper_limits_rad + 1e-6)
-        if position_error > IK_TOLERANCE_M or angle_error > IK_ORIENTATION_TOLERANCE_RAD or outside.any():
+        if position_error > IK_TOLERANCE_M or angle_error > IK_ORIENTATION_TOLERANCE_RAD:
             raise SoftsimError(
                 f"the arm cannot reach waypoint {waypoint.name!r} at "
                 f"({', '.join(f'{v:.3f}' for v in waypoint.tcp_xyz_m)}) m with the palm down: IK "
@@ -262,8 +297,7 @@ def plan_arm(scenario, kinematics: Kinematics, geometry: TaskGeometry) -> ArmPla
     speed = kinematics.robot.speed_limits_rad_s * robot.max_joint_speed_fraction
     accel = robot.max_joint_accel_rad_s2
     minimum = scenario.task.min_segment_s
-    home = np.asarray(kinematics._rest)[kinematics._arm_columns]
-    start = kinematics.reach(geometry.approach, home)
+    start = kinematics.reach(geometry.approach, kinematics.home_rad)
     descend, q_grasp = line_motion("approach", kinematics, geometry.approach, geometry.grasp, start, dt,
                                    speed, accel, minimum)
     lift, q_lift = line_motion("lift", kinematics, geometry.grasp, geometry.lift, q_grasp, dt, speed, accel,
@@ -278,18 +312,17 @@ def plan_arm(scenario, kinematics: Kinematics, geometry: TaskGeometry) -> ArmPla
 
 
 HOME_RAD = (0.0, 0.0, -1.0, 0.0, 1.0, 0.0)
-"""Null-space rest pose of the IK (elbow up, wrist down), rad."""
+"""Seed of each plan's first IK (elbow up, wrist down), rad: the rest of the plan follows its branch."""
 
 
 @functools.lru_cache(maxsize=4)
 def _kinematics(robot_config, gravity_m_s2: float) -> Kinematics:
-    """A private client holding the robot for planning (one per process; IK is seeded
-    explicitly and FK restores the joints, so answers do not depend on earlier calls)."""
-    from softsim.world.scene import compile_robot, connect, load_robot
-
+    """A private client for planning (one per process): the robot, for its limits, frames and
+    tip depth, and its arm-only body, which the IK works on."""
     client = connect(robot_config.dt_s, gravity_m_s2)
-    robot = load_robot(client, compile_robot(robot_config), robot_config.base_xyz_m, robot_config.finger_friction)
-    return Kinematics(robot, HOME_RAD)
+    compiled = compile_robot(robot_config)
+    robot = load_robot(client, compiled, robot_config.base_xyz_m, robot_config.finger_friction)
+    return Kinematics(robot, load_arm_body(client, compiled, robot_config.base_xyz_m), HOME_RAD)
 
 
 def plan_for(scenario, object_index: int) -> ArmPlan:
@@ -352,9 +385,9 @@ def _arm_reach_m(kinematics: Kinematics) -> tuple[np.ndarray, float]:
     The shoulder is the second arm joint's origin; the bound is the sum of the distances between
     successive joint origins down to the palm, plus the straight fingers (triangle inequality).
     """
-    robot = kinematics.robot
-    points = [np.array(p.getLinkState(kinematics.body, link, computeForwardKinematics=True,
-                                      physicsClientId=kinematics.client)[4]) for link in robot.arm_joints[1:]]
+    robot = kinematics.robot  # at its load pose: the planner never moves it
+    points = [np.array(p.getLinkState(robot.body, link, computeForwardKinematics=True,
+                                      physicsClientId=robot.client)[4]) for link in robot.arm_joints[1:]]
     points.append(np.array(robot.palm_pose()[0]))
     length = sum(float(np.linalg.norm(b - a)) for a, b in zip(points, points[1:]))
     return points[0], length + robot.tip_depth_m

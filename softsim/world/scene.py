@@ -92,14 +92,43 @@ def scene_urdf_text(compiled: CompiledModel) -> str:
     return ET.tostring(robot, encoding="unicode")
 
 
-def scene_urdf_path(compiled: CompiledModel) -> Path:
-    """Where the scene's URDF is written for loading: a temp file named by its content hash."""
-    text = scene_urdf_text(compiled)
-    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+def arm_urdf_text(compiled: CompiledModel) -> str:
+    """The compiled URDF without the fingers (every link below the palm) and without any shapes:
+    the planner's kinematic model, on which IK works on the arm's joints alone (the fingers are
+    not in the palm's chain, and visual meshes would cost most of the load)."""
+    robot = ET.fromstring(compiled.urdf_text)
+    joints = robot.findall("joint")
+    below, frontier = set(), {PALM_LINK}
+    while frontier:
+        frontier = {j.find("child").get("link") for j in joints if j.find("parent").get("link") in frontier}
+        below |= frontier
+    for joint in joints:
+        if joint.find("child").get("link") in below:
+            robot.remove(joint)
+    for link in robot.findall("link"):
+        if link.get("name") in below:
+            robot.remove(link)
+        else:
+            for shape in link.findall("collision") + link.findall("visual"):
+                link.remove(shape)
+    return ET.tostring(robot, encoding="unicode")
+
+
+def _load_urdf(client: int, urdf_text: str, base_xyz_m) -> int:
+    """Load a robot URDF text (fixed base, fixed links merged) from a temp file named by its
+    content hash."""
+    digest = hashlib.sha256(urdf_text.encode()).hexdigest()[:16]
     path = Path(tempfile.gettempdir()) / f"softsim-robot-{digest}.urdf"
     if not path.is_file():
-        write_atomically(path, text.encode())
-    return path
+        write_atomically(path, urdf_text.encode())
+    with silenced_stdout():
+        return p.loadURDF(str(path), list(base_xyz_m), useFixedBase=True,
+                          flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_MERGE_FIXED_LINKS, physicsClientId=client)
+
+
+def load_arm_body(client: int, compiled: CompiledModel, base_xyz_m) -> int:
+    """Load the arm-only kinematic model (``arm_urdf_text``) into ``client``, based as the robot."""
+    return _load_urdf(client, arm_urdf_text(compiled), base_xyz_m)
 
 
 def load_robot_body(client: int, compiled: CompiledModel, base_xyz_m=(0.0, 0.0, 0.0)) -> int:
@@ -107,10 +136,7 @@ def load_robot_body(client: int, compiled: CompiledModel, base_xyz_m=(0.0, 0.0, 
 
     SoftsimError if the merged robot has more links than pybullet can report the state of.
     """
-    with silenced_stdout():
-        body = p.loadURDF(str(scene_urdf_path(compiled)), list(base_xyz_m), useFixedBase=True,
-                          flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_MERGE_FIXED_LINKS,
-                          physicsClientId=client)
+    body = _load_urdf(client, scene_urdf_text(compiled), base_xyz_m)
     links = p.getNumJoints(body, physicsClientId=client)
     if links > PYBULLET_MAX_LINKS:
         raise SoftsimError(

@@ -1,0 +1,113 @@
+"""The planner's IK: on the arm-only model, converged, within the joint limits, deterministic, and
+the robot's own kinematics."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+import pytest
+from scipy.spatial.transform import Rotation
+
+from softsim.errors import SoftsimError
+from softsim.task import planner
+from softsim.task.planner import HOME_RAD, IK_STOP_M, IK_STOP_RAD, Kinematics, Waypoint, task_geometry
+from softsim.task.scenario import load_scenario
+from softsim.task.trial import object_spec
+from softsim.world.scene import compile_robot, connect, load_robot
+
+QUICK = Path(__file__).resolve().parent.parent / "scenarios" / "quick.yaml"
+
+
+@pytest.fixture(scope="module")
+def quick():
+    return load_scenario(QUICK)
+
+
+@pytest.fixture(scope="module")
+def kinematics(quick):
+    return planner._kinematics(quick.robot, quick.world.gravity_m_s2)
+
+
+@pytest.fixture(scope="module")
+def robot(quick):
+    """The full robot (fingers and all) in a client of its own, as a trial loads it."""
+    client = connect(quick.robot.dt_s, quick.world.gravity_m_s2)
+    yield load_robot(client, compile_robot(quick.robot), quick.robot.base_xyz_m, quick.robot.finger_friction)
+    p.disconnect(physicsClientId=client)
+
+
+def _angle_rad(a_xyzw, b_xyzw) -> float:
+    """Angle between two orientations (not an arccos of their dot product: on pybullet's float32
+    link orientations that is off by up to 1e-3 rad)."""
+    return float((Rotation.from_quat(a_xyzw) * Rotation.from_quat(b_xyzw).inv()).magnitude())
+
+
+def _palm_at(robot, q_rad):
+    for j, q in zip(robot.arm_joints, q_rad):
+        p.resetJointState(robot.body, j, float(q), physicsClientId=robot.client)
+    return robot.palm_pose()
+
+
+def _waypoints(scenario, index: int, kinematics) -> list[Waypoint]:
+    geometry = task_geometry(scenario, index, object_spec(scenario.objects[index]), kinematics.robot.tip_depth_m)
+    return [getattr(geometry, f.name) for f in dataclasses.fields(geometry)]
+
+
+def test_arm_only_model_has_the_robots_kinematics(kinematics, robot):
+    """At any joints within the limits, the arm-only body puts the palm where the full robot does
+    (to pybullet's float32 link states)."""
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(robot.lower_limits_rad, robot.upper_limits_rad, (20, 6)):
+        (position, orientation), (expected_position, expected_orientation) = kinematics.forward(q), _palm_at(robot, q)
+        np.testing.assert_allclose(position, expected_position, rtol=0.0, atol=1e-6)
+        assert _angle_rad(orientation, expected_orientation) < 1e-6
+
+
+def test_every_waypoint_is_reached_converged_within_limits(quick, kinematics, robot):
+    """Each object's waypoints, each seeded by the previous one: the IK stops converged, inside
+    the joint limits, and the full robot at the answer has its palm at the waypoint."""
+    for index in range(len(quick.objects)):
+        q = kinematics.home_rad
+        for waypoint in _waypoints(quick, index, kinematics):
+            q, position_error, angle_error = kinematics.solve(waypoint, q)
+            assert position_error <= IK_STOP_M and angle_error <= IK_STOP_RAD, waypoint
+            assert np.all(q >= robot.lower_limits_rad) and np.all(q <= robot.upper_limits_rad)
+            position, orientation = kinematics.palm_pose(waypoint)
+            got_position, got_orientation = _palm_at(robot, q)
+            np.testing.assert_allclose(got_position, position, rtol=0.0, atol=2 * IK_STOP_M)
+            assert _angle_rad(got_orientation, orientation) <= 2 * IK_STOP_RAD
+
+
+def test_the_answer_depends_only_on_the_waypoint_and_the_seed(quick, kinematics):
+    waypoints = _waypoints(quick, 0, kinematics)
+    grasp, transfer = waypoints[1], waypoints[3]
+    first = kinematics.solve(grasp, kinematics.home_rad)
+    kinematics.solve(transfer, first[0])  # moves the arm-only body elsewhere
+    again = kinematics.solve(grasp, kinematics.home_rad)
+    assert np.array_equal(first[0], again[0]) and first[1:] == again[1:]
+
+
+def test_joint_limits_hold_and_a_waypoint_only_reachable_past_them_is_refused(quick, kinematics):
+    """The approach needs joint 1 at about +90 deg; with joint 1 limited to 1 rad the IK stays
+    inside the limit and the waypoint is refused."""
+    upper = kinematics.robot.upper_limits_rad.copy()
+    upper[0] = 1.0
+    limited = Kinematics(dataclasses.replace(kinematics.robot, upper_limits_rad=upper), kinematics.body, HOME_RAD)
+    approach = _waypoints(quick, 0, kinematics)[0]
+    q, position_error, _ = limited.solve(approach, limited.home_rad)
+    assert q[0] <= 1.0 and position_error > 0.01
+    with pytest.raises(SoftsimError, match="cannot reach waypoint 'approach'") as raised:
+        limited.reach(approach, limited.home_rad)
+    assert raised.value.field_path == "approach"
+
+
+def test_an_unreachable_waypoint_is_a_clear_error(kinematics):
+    far = Waypoint("transfer", (2.0, 0.0, 0.3), 0.0)
+    with pytest.raises(SoftsimError) as raised:
+        kinematics.reach(far, kinematics.home_rad)
+    assert raised.value.field_path == "transfer"
+    assert raised.value.message.startswith("the arm cannot reach waypoint 'transfer' at (2.000, 0.000, 0.300) m")
+    assert "IK residual" in raised.value.message
