@@ -8,6 +8,7 @@ robot:
   integrator: scaled
   dt_s: 0.004166666666666667
   substeps: 1
+  rk4_tolerance_rad: 0.001
   solver_iterations: 10
   finger_friction: 1.0
   base_xyz_m: [0.0, 0.0, 0.0]
