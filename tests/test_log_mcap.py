@@ -7,6 +7,7 @@ on_sample per sample period, on_event, on_end from a ``finally``).
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import subprocess
@@ -16,11 +17,16 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 import pytest
+import foxglove.messages as fm
 from mcap.reader import make_reader
+from mcap.records import Schema
 from mcap_protobuf.decoder import DecoderFactory
 
 import softsim
 from softsim.description.compiler import compile_file, write_urdf
+from softsim.log import body_frames as bf
+from softsim.log import mcap_log
+from softsim.log import protobuf_wire as wire
 from softsim.log.colour_scale import ColourScale
 from softsim.log.mcap_log import McapTrialLogger
 from softsim.log.mcap_read import read_trial_log
@@ -123,6 +129,7 @@ def logged_trial(tmp_path_factory):
             "segment_pose": (np.array(state[4]), np.array(state[5])),
             "elastic_torque": view.solver.elastic_torque().copy(),
             "pressure_pa": view.solver.channels.pressure_pa.copy(),
+            "contacts": [(c[6], c[7], c[9]) for c in p.getContactPoints(physicsClientId=view.client) if c[9] > 0.0],
         })
 
     drive(scene, logger, steps=240, record=record)
@@ -150,25 +157,43 @@ def test_tf_holds_every_link_and_object_and_a_segment_pose(logged_trial):
     messages, _, _ = read_all(logger.path)
     robot_links = p.getNumJoints(scene.robot, physicsClientId=scene.client) + 1
     assert robot_links == scene.compiled.link_count
-    k = 17
-    transforms = {t.child_frame_id: t for t in messages["/tf"][k][2].transforms}
     bodies = set(scene.object_ids) | set(scene.static_ids)
-    assert len(transforms) == robot_links + len(bodies)
-    assert bodies <= set(transforms)
-    assert all(transforms[name].parent_frame_id == "world" for name in bodies)
-    # Compose the chain from the segment up to the world with pybullet's own transform maths.
-    frame = scene.link_names[segment_link]
-    position, orientation = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)
-    while frame != "world":
-        t = transforms[frame]
-        position, orientation = p.multiplyTransforms(
-            (t.translation.x, t.translation.y, t.translation.z),
-            (t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w), position, orientation)
-        frame = t.parent_frame_id
-    true_position, true_orientation = expected[k]["segment_pose"]
-    assert np.allclose(position, true_position, atol=1e-6)
-    assert abs(abs(np.dot(orientation, true_orientation)) - 1.0) < 1e-6  # pybullet rounds to float32
-    assert messages["/tf"][k][0] == round((k + 1) * DT_S * 8 * 1e9)  # 240 Hz sampled at 30 Hz
+    for k in (0, 17, len(expected) - 1):  # the finger bends: each sample has its own pose
+        transforms = {t.child_frame_id: t for t in messages["/tf"][k][2].transforms}
+        assert len(transforms) == robot_links + len(bodies)
+        assert bodies <= set(transforms)
+        assert all(transforms[name].parent_frame_id == "world" for name in bodies)
+        # Compose the chain from the segment up to the world with pybullet's own transform maths.
+        frame = scene.link_names[segment_link]
+        position, orientation = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)
+        while frame != "world":
+            t = transforms[frame]
+            position, orientation = p.multiplyTransforms(
+                (t.translation.x, t.translation.y, t.translation.z),
+                (t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w), position, orientation)
+            frame = t.parent_frame_id
+        true_position, true_orientation = expected[k]["segment_pose"]
+        assert np.allclose(position, true_position, atol=1e-6)
+        assert abs(abs(np.dot(orientation, true_orientation)) - 1.0) < 1e-6  # pybullet rounds to float32
+        assert messages["/tf"][k][0] == round((k + 1) * DT_S * 8 * 1e9)  # 240 Hz sampled at 30 Hz
+    assert not np.allclose(expected[0]["segment_pose"][0], expected[-1]["segment_pose"][0], atol=1e-4)
+
+
+def test_every_element_is_stamped_with_its_sample_time(logged_trial):
+    # the timestamp's encoded size changes with the time (sec 0 left out, nsec 0 left out, 4 or 5
+    # bytes of nsec); the logger lays out /tf and /scene once per size, so cover each size
+    _, logger, _, _ = logged_trial
+    messages, _, _ = read_all(logger.path)
+    nsec = [log_time % 1_000_000_000 for log_time, _, _ in messages["/tf"]]
+    assert 0 in nsec and any(0 < n < 2**28 for n in nsec) and any(n >= 2**28 for n in nsec)
+    seconds = {log_time // 1_000_000_000 for log_time, _, _ in messages["/tf"]}
+    assert seconds == {0, 1}
+    for topic, elements in (("/tf", "transforms"), ("/scene", "entities")):
+        for log_time, _, message in messages[topic]:
+            stamps = {(e.timestamp.seconds, e.timestamp.nanos) for e in getattr(message, elements)}
+            assert stamps == {divmod(log_time, 1_000_000_000)}
+    for log_time, _, message in messages["/joint_states"]:
+        assert (message.timestamp.seconds, message.timestamp.nanos) == divmod(log_time, 1_000_000_000)
 
 
 def test_joint_states_pressure_and_inner_force_match_the_solver(logged_trial):
@@ -196,17 +221,96 @@ def test_colour_scale_is_in_the_file_and_colours_the_segments(logged_trial):
     assert record["unit"] == "N m" and record["colormap"] == "viridis"
     scale = ColourScale.from_metadata(record)
     assert scale == logger.colour_scale and scale.min_nm == 0.0 and scale.max_nm > 0.0
-    k = len(expected) - 1
-    entities = {e.id: e for e in messages["/scene"][k][2].entities}
-    assert "inner_force_colour_bar" in entities and "contacts" in entities
     table = scene.solver.table
-    for dof in (0, 4, 9):  # finger 0, one bend DOF per segment
-        link_name = scene.link_names[int(table.joint_index[dof])]
-        cube = entities[f"robot/{link_name}"].cubes[0]
-        want = scale.rgba(abs(expected[k]["elastic_torque"][dof]))
-        assert np.allclose([cube.color.r, cube.color.g, cube.color.b, cube.color.a], want, atol=1e-6)
+    seen = set()
+    for k in range(len(expected)):  # the colours change while the pressure rises: every sample has its own
+        entities = {e.id: e for e in messages["/scene"][k][2].entities}
+        assert "inner_force_colour_bar" in entities and "contacts" in entities
+        for dof in (0, 4, 9):  # finger 0, one bend DOF per segment
+            link_name = scene.link_names[int(table.joint_index[dof])]
+            cube = entities[f"robot/{link_name}"].cubes[0]
+            colour = (cube.color.r, cube.color.g, cube.color.b, cube.color.a)
+            assert np.allclose(colour, scale.rgba(abs(expected[k]["elastic_torque"][dof])), atol=1e-6)
+            seen.add((dof, colour))
+    assert len(seen) > 3 * 5  # several colours per segment
     assert entities["dwarf"].models and entities["dwarf"].models[0].url.startswith("file://")
     assert entities["box"].cubes and len(entities["box"].cubes) == 5
+
+
+def test_contact_arrows_match_the_contact_points(logged_trial):
+    _, logger, expected, _ = logged_trial
+    messages, _, _ = read_all(logger.path)
+    assert any(sample["contacts"] for sample in expected)
+    for k, sample in enumerate(expected):
+        entities = {e.id: e for e in messages["/scene"][k][2].entities}
+        arrows = entities["contacts"].arrows
+        assert len(arrows) == len(sample["contacts"])
+        for arrow, (point, normal, force) in zip(arrows, sample["contacts"]):
+            position = arrow.pose.position
+            assert (position.x, position.y, position.z) == point
+            q = arrow.pose.orientation
+            x_axis = p.getMatrixFromQuaternion((q.x, q.y, q.z, q.w))[0::3]
+            assert np.allclose(x_axis, np.array(normal) / np.linalg.norm(normal), atol=1e-12)
+            assert arrow.shaft_length + arrow.head_length == pytest.approx(0.01 * force, rel=1e-12)
+            assert (arrow.shaft_diameter, arrow.head_diameter, arrow.color.r) == (0.002, 0.005, 0.9)
+
+
+@functools.cache  # one decoder per type, so that messages decoded by it compare equal
+def decoder(message_type):
+    """The decoder of the protobuf schema foxglove-sdk gives ``message_type``."""
+    schema = message_type.get_schema()
+    return DecoderFactory().decoder_for("protobuf", Schema(id=1, name=schema.name, encoding=schema.encoding,
+                                                           data=schema.data))
+
+
+def decode(message_type, data: bytes):
+    return decoder(message_type)(data)
+
+
+def test_hand_laid_messages_encode_as_foxglove_sdk_does():
+    # bytes equal where no value is 0 (foxglove-sdk leaves a 0 out, the templates write it); the same message if 0
+    stamp = fm.Timestamp(sec=1, nsec=300_000_000)
+    stamp_field = fm.FrameTransform(timestamp=stamp).encode()
+    shapes = [mcap_log._Shape(kind, (0.1, 0.2, 0.3), (0.5, 0.5, 0.5, 0.5), (0.4, 0.5, 0.6), (0.1, 0.2, 0.3, 0.4),
+                              "file:///m.stl" if kind == "model" else "")
+              for kind in ("model", "cylinder", "cube", "sphere", "cube")]
+    segment = mcap_log._LinkEntity("robot/seg", "seg", shapes, segment=0)
+    body = mcap_log._segment_body(segment)
+    for rgba in ((0.25, 0.5, 0.75, 1.0), (0.0, 0.5, 0.0, 1.0)):
+        colour = fm.Color(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+        sdk = {"cubes": [], "spheres": [], "cylinders": [], "models": []}
+        for shape in shapes:
+            sdk[mcap_log._PRIMITIVE_FIELDS[shape.kind][0]].append(mcap_log._primitive(shape, colour))
+        want = fm.SceneUpdate(entities=[fm.SceneEntity(timestamp=stamp, frame_id="seg", id="robot/seg",
+                                                       frame_locked=True, **sdk)]).encode()
+        got = wire.Template(wire.submessage(2, [wire.Stamp(len(stamp_field)), *body])).fill([rgba] * 5, stamp_field)
+        assert decode(fm.SceneUpdate, got) == decode(fm.SceneUpdate, want)
+        assert (got == want) == (0.0 not in rgba)
+    for values in ([0.1, -0.2, 0.3, 0.5, -0.5, 0.5, 0.5], [0.0, -0.0, 0.3, 0.0, 0.0, 0.0, 1.0]):
+        want = fm.FrameTransforms(transforms=[fm.FrameTransform(
+            timestamp=stamp, parent_frame_id="world", child_frame_id="box",
+            translation=fm.Vector3(x=values[0], y=values[1], z=values[2]),
+            rotation=fm.Quaternion(x=values[3], y=values[4], z=values[5], w=values[6]))]).encode()
+        frames = bf.FrameTree((), ("box",), ("world",), np.array([-1]))
+        [transform] = mcap_log._transform_bodies(frames)
+        template = wire.Template(wire.submessage(1, [wire.Stamp(len(stamp_field)), *transform]))
+        got = template.fill(wire.positive_zero(np.array(values)), stamp_field)  # as the logger fills it
+        assert decode(fm.FrameTransforms, got) == decode(fm.FrameTransforms, want)
+        assert (got == want) == (0.0 not in values)
+    joints = [("a", 0.0, -1.5, 2.0), ("b", 1e-300, 0.0, -0.0)]  # optional fields: foxglove-sdk writes 0 too
+    want = fm.JointStates(timestamp=stamp, joints=[fm.JointState(name=n, position=q, velocity=v, effort=e)
+                                                   for n, q, v, e in joints]).encode()
+    got = stamp_field + mcap_log._joints_template(["a", "b"]).fill([j[1:] for j in joints])
+    assert got == want
+    arrow = dict(shaft_diameter=0.002, head_diameter=0.005, color=fm.Color(r=0.9, g=0.1, b=0.1, a=1.0))
+    values = [(0.1, 0.2, -0.0, 0.0, 0.6, 0.0, 0.8, 0.04, 0.01), (1.0, 2.0, 3.0, 0.1, 0.2, 0.3, 0.9, 0.4, 0.1)]
+    arrows = [fm.ArrowPrimitive(pose=fm.Pose(position=fm.Vector3(x=v[0], y=v[1], z=v[2]),
+                                             orientation=fm.Quaternion(x=v[3], y=v[4], z=v[5], w=v[6])),
+                                shaft_length=v[7], head_length=v[8], **arrow) for v in values]
+    got = wire.Template(mcap_log._arrow_parts() * 2).fill(wire.positive_zero(np.array(values)))
+    assert decode(fm.SceneEntity, got) == decode(fm.SceneEntity, fm.SceneEntity(arrows=arrows).encode())
+    assert wire.Template(mcap_log._arrow_parts()).fill(values[1]) == fm.SceneEntity(arrows=arrows[1:]).encode()
+    assert len(wire.varint(300)) == 2 and wire.varint(300) == bytes([0xAC, 0x02])
 
 
 def test_metadata_and_outcome_event(logged_trial):

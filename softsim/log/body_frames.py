@@ -52,45 +52,79 @@ def body_frames(client: int, body: int, link_names: dict[int, str]) -> BodyFrame
 
 def world_poses(client: int, frames: BodyFrames) -> tuple[np.ndarray, np.ndarray]:
     """World positions (n, 3) in m and orientations (n, 4) of every frame of the body."""
-    position = np.empty((len(frames.links), 3))
-    orientation = np.empty((len(frames.links), 4))
-    com_position, com_orientation = p.getBasePositionAndOrientation(frames.body, physicsClientId=client)
-    base = p.multiplyTransforms(com_position, com_orientation, *frames.base_inertial_inverse,
-                                physicsClientId=client)
-    child_links = [link for link in frames.links if link >= 0]
-    states = (p.getLinkStates(frames.body, child_links, computeForwardKinematics=True,
-                              physicsClientId=client) if child_links else [])
-    for row, link in enumerate(frames.links):
-        if link == -1:
-            position[row], orientation[row] = base
-        else:
-            state = states[row - (1 if -1 in frames.links else 0)]
-            position[row], orientation[row] = state[4], state[5]
-    return position, orientation
+    poses = _world_pose_rows(client, frames)
+    return (np.array([pose[0] for pose in poses], dtype=float).reshape(-1, 3),
+            np.array([pose[1] for pose in poses], dtype=float).reshape(-1, 4))
 
 
-def parent_relative(frames: BodyFrames, position: np.ndarray, orientation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class FrameTree:
+    """The frames of several bodies in one table, so a sample reads and relates them in one pass."""
+
+    bodies: tuple[BodyFrames, ...]
+    frame_ids: tuple[str, ...]
+    parent_frame_ids: tuple[str, ...]
+    parent_rows: np.ndarray  # row of the parent frame in the table, -1 for world
+
+
+def frame_tree(bodies: list[BodyFrames]) -> FrameTree:
+    """The frames of ``bodies`` in order, parent rows shifted to the table's rows."""
+    rows, offset = [], 0
+    for frames in bodies:
+        rows.append(np.where(frames.parent_rows >= 0, frames.parent_rows + offset, -1))
+        offset += len(frames.links)
+    return FrameTree(tuple(bodies), tuple(f for frames in bodies for f in frames.frame_ids),
+                     tuple(f for frames in bodies for f in frames.parent_frame_ids), np.concatenate(rows))
+
+
+def relative_poses(client: int, tree: FrameTree) -> tuple[np.ndarray, np.ndarray]:
+    """Every frame's pose in its parent frame: positions (n, 3) in m, orientations (n, 4)."""
+    poses = np.array([position + orientation for frames in tree.bodies
+                      for position, orientation in _world_pose_rows(client, frames)], dtype=float)
+    return parent_relative(tree, poses[:, :3], poses[:, 3:])
+
+
+def _world_pose_rows(client: int, frames: BodyFrames) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
+    """(position, orientation) of each frame in the world, as pybullet returns them (one call per body)."""
+    poses = []
+    if frames.links and frames.links[0] == -1:  # links are sorted: the base comes first
+        com_position, com_orientation = p.getBasePositionAndOrientation(frames.body, physicsClientId=client)
+        poses.append(p.multiplyTransforms(com_position, com_orientation, *frames.base_inertial_inverse,
+                                          physicsClientId=client))
+    child_links = frames.links[len(poses):]
+    if child_links:
+        states = p.getLinkStates(frames.body, child_links, computeForwardKinematics=True, physicsClientId=client)
+        poses += [(state[4], state[5]) for state in states]
+    return poses
+
+
+def parent_relative(frames: BodyFrames | FrameTree, position: np.ndarray,
+                    orientation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each frame's pose in its parent frame, from world poses (frames whose parent is world keep theirs)."""
-    rows = frames.parent_rows
-    has_parent = rows >= 0
-    if not has_parent.any():
-        return position, orientation
-    parent_position = np.where(has_parent[:, None], position[rows], 0.0)
-    parent_orientation = np.where(has_parent[:, None], orientation[rows], np.array([0.0, 0.0, 0.0, 1.0]))
+    # the world frame as an extra last row, which parent row -1 picks
+    parent_position = np.vstack([position, np.zeros(3)])[frames.parent_rows]
+    parent_orientation = np.vstack([orientation, (0.0, 0.0, 0.0, 1.0)])[frames.parent_rows]
     inverse = quaternion_conjugate(parent_orientation)
     return rotate(inverse, position - parent_position), quaternion_multiply(inverse, orientation)
 
 
+# Hamilton product a b, component c = sum over terms k of sign[k, c] a[A[k, c]] b[B[k, c]]:
+#   x = aw bx + ax bw + ay bz - az by      y = aw by - ax bz + ay bw + az bx
+#   z = aw bz + ax by - ay bx + az bw      w = aw bw - ax bx - ay by - az bz
+_PRODUCT_A = np.array([[3, 3, 3, 3], [0, 0, 0, 0], [1, 1, 1, 1], [2, 2, 2, 2]])
+_PRODUCT_B = np.array([[0, 1, 2, 3], [3, 2, 1, 0], [2, 3, 0, 1], [1, 0, 3, 2]])
+_PRODUCT_SIGN = np.array([[1.0, 1.0, 1.0, 1.0], [1.0, -1.0, 1.0, -1.0], [1.0, 1.0, -1.0, -1.0],
+                          [-1.0, 1.0, 1.0, -1.0]])
+
+
 def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise Hamilton product a b of (n, 4) xyzw quaternions."""
-    ax, ay, az, aw = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
-    bx, by, bz, bw = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
-    return np.stack([
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ], axis=-1)
+    """Row-wise Hamilton product a b of (n, 4) xyzw quaternions.
+
+    All sixteen products in one gather (a handful of numpy calls instead of forty, which
+    matters on the few dozen rows of a sample), summed term by term in the order written above.
+    """
+    terms = a.take(_PRODUCT_A, axis=1) * b.take(_PRODUCT_B, axis=1) * _PRODUCT_SIGN
+    return terms[:, 0] + terms[:, 1] + terms[:, 2] + terms[:, 3]
 
 
 def quaternion_conjugate(q: np.ndarray) -> np.ndarray:
@@ -107,17 +141,20 @@ def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def quaternions_from_x_to(direction: np.ndarray) -> np.ndarray:
     """Unit quaternions (n, 4) turning +x onto each unit row of ``direction`` (n, 3)."""
-    x = np.array([1.0, 0.0, 0.0])
-    w = 1.0 + direction @ x
-    axis = _cross(np.broadcast_to(x, direction.shape), direction)
-    q = np.concatenate([axis, w[:, None]], axis=1)
-    opposite = w < 1e-9  # +x onto -x: any half turn about an axis normal to x
-    q[opposite] = (0.0, 0.0, 1.0, 0.0)
+    # the shortest arc: axis x cross d = (0, -dz, dy), w = 1 + x . d, then normalised
+    q = np.zeros((len(direction), 4))
+    q[:, 1] = -direction[:, 2]
+    q[:, 2] = direction[:, 1]
+    q[:, 3] = 1.0 + direction[:, 0]
+    q[q[:, 3] < 1e-9] = (0.0, 0.0, 1.0, 0.0)  # +x onto -x: any half turn about an axis normal to x
     return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+_NEXT_AXIS = np.array([1, 2, 0])  # component i of a x b is a[i+1] b[i+2] - a[i+2] b[i+1] (mod 3)
+_AXIS_AFTER_NEXT = np.array([2, 0, 1])
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross product of (n, 3) arrays (np.cross costs more on small arrays)."""
-    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
-                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+    return (a.take(_NEXT_AXIS, axis=1) * b.take(_AXIS_AFTER_NEXT, axis=1)
+            - a.take(_AXIS_AFTER_NEXT, axis=1) * b.take(_NEXT_AXIS, axis=1))

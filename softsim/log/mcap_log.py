@@ -25,6 +25,11 @@ period), ``soft_joints`` (names, DOFs, fingers and segments, comma-separated), `
 ``inner_force_colour_scale`` (see :mod:`softsim.log.colour_scale`) and, at the end,
 ``outcome`` (outcome, reason and the trial's metrics).
 
+Everything in a sample that does not change (frame and joint names, shapes, the colour bar) is
+encoded once per trial with foxglove-sdk; each sample only writes its timestamp, poses, joint
+values, colours and contacts into it (:mod:`softsim.log.protobuf_wire`). The messages decode as
+if built from foxglove-sdk objects, at a fraction of the cost (docs/logging.md, "What logging costs").
+
 Log time is simulated time (ns from the trial's start). The file is written in zstd chunks of
 ``chunk_size_bytes`` and flushed after every sample, so if the process dies between samples
 everything up to the last closed chunk is on disk and readable (``read_trial_log`` reads such
@@ -45,6 +50,7 @@ from mcap.writer import CompressionType, Writer
 
 import softsim
 from softsim.log import body_frames as bf
+from softsim.log import protobuf_wire as wire
 from softsim.log.colour_scale import METADATA_NAME as COLOUR_SCALE_METADATA
 from softsim.log.colour_scale import ROTATIONAL_DOFS, ColourScale, full_pressure_torque_scale
 from softsim.physics.soft_joints import movable_joints
@@ -57,6 +63,10 @@ CONTACT_RGBA = (0.9, 0.1, 0.1, 1.0)
 PLANE_SIZE_M = 10.0
 COLOUR_BAR_STEPS = 10
 COLOUR_BAR_STEP_M = 0.02
+# per shape kind: the SceneEntity field holding its primitives (name, number) and the primitive's colour field;
+# foxglove-sdk writes the fields in this order
+_PRIMITIVE_FIELDS = {"cube": ("cubes", 8, 3), "sphere": ("spheres", 9, 3), "cylinder": ("cylinders", 10, 5),
+                     "model": ("models", 14, 3)}
 OUTCOME_LEVELS = {"success": fm.LogLevel.Info, "diverged": fm.LogLevel.Error, "error": fm.LogLevel.Error}
 PRESSURE_SCHEMA = {
     "title": "softsim.ChannelPressures",
@@ -179,24 +189,13 @@ class McapTrialLogger:
     def on_sample(self, time_s: float, scene: SceneView) -> None:
         """Write one sample of every channel at simulated time ``time_s``."""
         time_ns = _nanoseconds(time_s)
-        stamp = _timestamp(time_ns)
-        transforms = []
-        for frames in self._bodies:
-            position, orientation = bf.world_poses(scene.client, frames)
-            relative_position, relative_orientation = bf.parent_relative(frames, position, orientation)
-            for row, frame_id in enumerate(frames.frame_ids):
-                transforms.append(fm.FrameTransform(
-                    timestamp=stamp, parent_frame_id=frames.parent_frame_ids[row], child_frame_id=frame_id,
-                    translation=_vector(relative_position[row]), rotation=_quaternion(relative_orientation[row])))
-        self._write("/tf", time_ns, fm.FrameTransforms(transforms=transforms).encode())
+        # the timestamp is field 1 of FrameTransform, SceneEntity and JointStates alike
+        stamp = fm.FrameTransform(timestamp=_timestamp(time_ns)).encode()
+        self._write("/tf", time_ns, self._frame_transforms(stamp, scene))
         elastic_torque = scene.solver.elastic_torque()
-        self._write("/scene", time_ns, self._scene_update(stamp, scene, elastic_torque).encode())
-        self._write("/joint_states", time_ns, self._joint_states(stamp, scene, elastic_torque).encode())
-        channels = scene.solver.channels
-        pressure = {"timestamp": {"sec": stamp.sec, "nsec": stamp.nsec},
-                    "pressure_pa": dict(zip(channels.names, channels.pressure_pa.tolist())),
-                    "command_pa": dict(zip(channels.names, channels.command_pa.tolist()))}
-        self._write("/pressure", time_ns, json.dumps(pressure).encode())
+        self._write("/scene", time_ns, self._scene_update(stamp, scene, elastic_torque))
+        self._write("/joint_states", time_ns, self._joint_states(stamp, scene, elastic_torque))
+        self._write("/pressure", time_ns, _pressure(time_ns, scene))
         self.samples_written += 1
         self._stream.flush()
 
@@ -228,8 +227,8 @@ class McapTrialLogger:
     def _prepare_layout(self, scene: SceneView) -> None:
         """Frames, shapes, segments and movable joints of the scene, read once at the start."""
         client = scene.client
-        self._bodies = [bf.body_frames(client, scene.robot, scene.link_names)]
-        robot_frame_of = dict(zip(self._bodies[0].links, self._bodies[0].frame_ids))
+        bodies = [bf.body_frames(client, scene.robot, scene.link_names)]
+        robot_frame_of = dict(zip(bodies[0].links, bodies[0].frame_ids))
         self._segments = _segments(scene)
         segment_of_link = {link: row for row, link in enumerate(self._segments.links)}
         self._entities = _link_entities(client, scene.robot, robot_frame_of, segment_of_link, "robot/")
@@ -238,54 +237,81 @@ class McapTrialLogger:
             for j in range(p.getNumJoints(body, physicsClientId=client)):
                 link_names[j] = f"{name}/{p.getJointInfo(body, j, physicsClientId=client)[12].decode()}"
             frames = bf.body_frames(client, body, link_names)
-            self._bodies.append(frames)
+            bodies.append(frames)
             self._entities += _link_entities(client, body, dict(zip(frames.links, frames.frame_ids)), {}, "")
-        self._fixed_primitives = [None if entity.segment >= 0 else _primitives(entity, None)
-                                  for entity in self._entities]
-        self._colour_bar = self._colour_bar_primitives()
+        self._frames = bf.frame_tree(bodies)
         movable = movable_joints(client, scene.robot)
         self._movable_joints = movable
-        self._joint_names = [p.getJointInfo(scene.robot, j, physicsClientId=client)[1].decode() for j in movable]
         soft_column = {int(j): i for i, j in enumerate(scene.solver.table.joint_index)}
         self._soft_rows = np.array([row for row, j in enumerate(movable) if j in soft_column], dtype=int)
         self._soft_dofs = np.array([soft_column[j] for j in movable if j in soft_column], dtype=int)
+        self._encode_unchanging_parts([p.getJointInfo(scene.robot, j, physicsClientId=client)[1].decode()
+                                       for j in movable])
+
+    def _encode_unchanging_parts(self, joint_names: list[str]) -> None:
+        """Encode once what every sample repeats: frame and joint names, shapes, the colour bar.
+
+        A sample then only fills in its timestamp, poses, joint values, segment colours and
+        contacts (see :mod:`softsim.log.protobuf_wire`).
+        """
+        self._transform_bodies = _transform_bodies(self._frames)
+        self._entity_bodies = [_segment_body(entity) if entity.segment >= 0 else [_entity_body(entity)]
+                               for entity in self._entities]
+        self._shape_segment = np.array([entity.segment for entity in self._entities if entity.segment >= 0
+                                        for _ in entity.shapes], dtype=int)
+        self._stamped: dict[int, tuple[wire.Template, wire.Template]] = {}  # by timestamp field size
+        self._contact_prefix = fm.SceneEntity(
+            frame_id=bf.WORLD_FRAME, id="contacts", frame_locked=False,
+            metadata=[fm.KeyValuePair(key="arrow_m_per_n", value=repr(CONTACT_ARROW_M_PER_N))]).encode()
+        self._arrow_parts = _arrow_parts()
+        self._arrows: dict[int, wire.Template] = {}  # by number of arrows
+        self._colour_bar = self._colour_bar_body()
+        self._joints = _joints_template(joint_names)
 
     # --- messages ------------------------------------------------------------------------------
 
-    def _scene_update(self, stamp, scene: SceneView, elastic_torque: np.ndarray):
-        """Every body's shapes, segments coloured by inner force, contact arrows, the colour bar."""
+    def _stamped_templates(self, stamp: bytes) -> tuple[wire.Template, wire.Template]:
+        """Templates of the ``/tf`` message and of the link entities of ``/scene`` for this timestamp's size.
+
+        Each element carries the timestamp and its length prefix counts it; the encoded size
+        changes with the time (a handful of sizes in a trial), so each size gets its templates.
+        """
+        templates = self._stamped.get(len(stamp))
+        if templates is None:
+            slot = wire.Stamp(len(stamp))
+            transforms = [part for body in self._transform_bodies for part in wire.submessage(1, [slot, *body])]
+            entities = [part for body in self._entity_bodies for part in wire.submessage(2, [slot, *body])]
+            templates = self._stamped[len(stamp)] = (wire.Template(transforms), wire.Template(entities))
+        return templates
+
+    def _frame_transforms(self, stamp: bytes, scene: SceneView) -> bytes:
+        """``FrameTransforms``: every frame's pose in its parent frame."""
+        position, orientation = bf.relative_poses(scene.client, self._frames)
+        values = wire.positive_zero(np.hstack([position, orientation]))
+        return self._stamped_templates(stamp)[0].fill(values, stamp)
+
+    def _scene_update(self, stamp: bytes, scene: SceneView, elastic_torque: np.ndarray) -> bytes:
+        """``SceneUpdate``: every body's shapes, segments coloured by inner force, contact arrows, the colour bar."""
         segment_rgba = self.colour_scale.rgba(self._segments.inner_force_nm(elastic_torque))
-        entities = []
-        for entity, fixed in zip(self._entities, self._fixed_primitives):
-            primitives = fixed if fixed is not None else _primitives(entity, segment_rgba[entity.segment])
-            entities.append(fm.SceneEntity(timestamp=stamp, frame_id=entity.frame_id, id=entity.entity_id,
-                                           frame_locked=True, **primitives))
-        entities.append(self._contact_entity(stamp, scene))
-        entities.append(fm.SceneEntity(timestamp=stamp, frame_id=bf.WORLD_FRAME, id="inner_force_colour_bar",
-                                       frame_locked=False, **self._colour_bar))
-        return fm.SceneUpdate(entities=entities)
+        entities = self._stamped_templates(stamp)[1].fill(segment_rgba[self._shape_segment], stamp)
+        return entities + wire.stamped_records(2, stamp, [self._contact_body(scene), self._colour_bar])
 
-    def _contact_entity(self, stamp, scene: SceneView):
-        """Contact points of the whole world as arrows along the normal, scaled by normal force."""
+    def _contact_body(self, scene: SceneView) -> bytes:
+        """The ``contacts`` entity: every contact point as an arrow along the normal, scaled by normal force."""
         contacts = [c for c in p.getContactPoints(physicsClientId=scene.client) if c[9] > 0.0]
-        arrows = []
-        if contacts:
-            points = np.array([c[6] for c in contacts])
-            normals = np.array([c[7] for c in contacts])
-            force_n = np.array([c[9] for c in contacts])
-            rotations = bf.quaternions_from_x_to(normals / np.linalg.norm(normals, axis=1, keepdims=True))
-            colour = _colour(CONTACT_RGBA)
-            for point, rotation, force in zip(points, rotations, force_n):
-                length = CONTACT_ARROW_M_PER_N * force
-                arrows.append(fm.ArrowPrimitive(
-                    pose=fm.Pose(position=_vector(point), orientation=_quaternion(rotation)),
-                    shaft_length=0.8 * length, shaft_diameter=0.002, head_length=0.2 * length,
-                    head_diameter=0.005, color=colour))
-        return fm.SceneEntity(timestamp=stamp, frame_id=bf.WORLD_FRAME, id="contacts", frame_locked=False,
-                              arrows=arrows,
-                              metadata=[fm.KeyValuePair(key="arrow_m_per_n", value=repr(CONTACT_ARROW_M_PER_N))])
+        if not contacts:
+            return self._contact_prefix
+        rows = np.array([c[6] + c[7] + (c[9],) for c in contacts])  # point on B, normal, normal force
+        normals = rows[:, 3:6]
+        rotations = bf.quaternions_from_x_to(normals / np.linalg.norm(normals, axis=1, keepdims=True))
+        length = CONTACT_ARROW_M_PER_N * rows[:, 6:]
+        arrows = self._arrows.get(len(contacts))
+        if arrows is None:
+            arrows = self._arrows[len(contacts)] = wire.Template(self._arrow_parts * len(contacts))
+        values = np.hstack([rows[:, :3], rotations, 0.8 * length, 0.2 * length])
+        return self._contact_prefix + arrows.fill(wire.positive_zero(values))
 
-    def _colour_bar_primitives(self) -> dict[str, list]:
+    def _colour_bar_body(self) -> bytes:
         """A vertical bar of the inner-force colour scale with its end values in N m."""
         scale = self.colour_scale
         x, y, z = self._colour_bar_position_m
@@ -302,18 +328,15 @@ class McapTrialLogger:
         texts = [fm.TextPrimitive(pose=_pose((x, y + 0.03, height), (0, 0, 0, 1)), billboard=True, font_size=14.0,
                                   scale_invariant=True, color=_colour((1, 1, 1, 1)), text=text)
                  for height, text in labels]
-        return {"cubes": cubes, "texts": texts}
+        return fm.SceneEntity(frame_id=bf.WORLD_FRAME, id="inner_force_colour_bar", frame_locked=False,
+                              cubes=cubes, texts=texts).encode()
 
-    def _joint_states(self, stamp, scene: SceneView, elastic_torque: np.ndarray):
-        """Every movable joint of the robot; soft joints' effort is the elastic torque."""
+    def _joint_states(self, stamp: bytes, scene: SceneView, elastic_torque: np.ndarray) -> bytes:
+        """``JointStates``: every movable joint of the robot; soft joints' effort is the elastic torque."""
         states = p.getJointStates(scene.robot, self._movable_joints, physicsClientId=scene.client)
-        position = [s[0] for s in states]
-        velocity = [s[1] for s in states]
-        effort = np.array([s[3] for s in states], dtype=float)
-        effort[self._soft_rows] = elastic_torque[self._soft_dofs]
-        return fm.JointStates(timestamp=stamp, joints=[
-            fm.JointState(name=name, position=q, velocity=v, effort=e)
-            for name, q, v, e in zip(self._joint_names, position, velocity, effort.tolist())])
+        values = np.array([(s[0], s[1], s[3]) for s in states], dtype=float)
+        values[self._soft_rows, 2] = elastic_torque[self._soft_dofs]
+        return stamp + self._joints.fill(values)
 
     # --- writing -------------------------------------------------------------------------------
 
@@ -376,24 +399,77 @@ def _link_entities(client: int, body: int, frame_of: dict[int, str], segment_of_
     return list(entities.values())
 
 
-def _primitives(entity: _LinkEntity, override_rgba) -> dict[str, list]:
-    """The primitives of one link's shapes, by SceneEntity field; ``override_rgba`` recolours them all."""
-    primitives: dict[str, list] = {"cubes": [], "spheres": [], "cylinders": [], "models": []}
-    for shape in entity.shapes:
-        colour = _colour(shape.rgba if override_rgba is None else override_rgba)
-        pose = _pose(shape.position_m, shape.orientation_xyzw)
-        size = fm.Vector3(x=shape.size_m[0], y=shape.size_m[1], z=shape.size_m[2])
-        if shape.kind == "cube":
-            primitives["cubes"].append(fm.CubePrimitive(pose=pose, size=size, color=colour))
-        elif shape.kind == "sphere":
-            primitives["spheres"].append(fm.SpherePrimitive(pose=pose, size=size, color=colour))
-        elif shape.kind == "cylinder":
-            primitives["cylinders"].append(fm.CylinderPrimitive(pose=pose, size=size, bottom_scale=1.0,
-                                                                top_scale=1.0, color=colour))
+def _transform_bodies(frames: bf.FrameTree) -> list[list[wire.Part]]:
+    """A ``FrameTransform`` per frame without its timestamp: frame ids, then translation and rotation slots."""
+    return [[fm.FrameTransform(parent_frame_id=parent, child_frame_id=child).encode(),
+             *wire.submessage(4, wire.doubles((1, 2, 3))), *wire.submessage(5, wire.doubles((1, 2, 3, 4)))]
+            for parent, child in zip(frames.parent_frame_ids, frames.frame_ids)]
+
+
+def _joints_template(names: list[str]) -> wire.Template:
+    """``JointStates.joints`` (field 2): name, then position, velocity and effort slots (acceleration unset)."""
+    joints = [wire.submessage(2, [fm.JointState(name=name).encode(), *wire.doubles((2, 3, 5))]) for name in names]
+    return wire.Template([part for joint in joints for part in joint])
+
+
+def _arrow_parts() -> list[wire.Part]:
+    """``SceneEntity.arrows`` (field 7): pose and shaft and head lengths in slots, diameters and colour fixed."""
+    pose = [*wire.submessage(1, wire.doubles((1, 2, 3))), *wire.submessage(2, wire.doubles((1, 2, 3, 4)))]
+    return wire.submessage(7, [
+        *wire.submessage(1, pose), *wire.doubles((2,)), fm.ArrowPrimitive(shaft_diameter=0.002).encode(),
+        *wire.doubles((4,)), fm.ArrowPrimitive(head_diameter=0.005, color=_colour(CONTACT_RGBA)).encode()])
+
+
+def _entity_body(entity: _LinkEntity) -> bytes:
+    """A link's ``SceneEntity`` without its timestamp, its shapes in their own colours."""
+    return fm.SceneEntity(frame_id=entity.frame_id, id=entity.entity_id, frame_locked=True,
+                          **_primitives(entity)).encode()
+
+
+def _segment_body(entity: _LinkEntity) -> list[wire.Part]:
+    """A segment's ``SceneEntity`` without its timestamp, the colour of every shape in slots."""
+    parts = [fm.SceneEntity(frame_id=entity.frame_id, id=entity.entity_id, frame_locked=True).encode()]
+    for shape in sorted(entity.shapes, key=lambda s: _PRIMITIVE_FIELDS[s.kind][1]):
+        _, entity_field, colour_field = _PRIMITIVE_FIELDS[shape.kind]
+        colour = wire.submessage(colour_field, wire.doubles((1, 2, 3, 4)))
+        if shape.kind == "model":  # its override_color and url fields come after the colour
+            before = fm.ModelPrimitive(pose=_pose(shape.position_m, shape.orientation_xyzw),
+                                       scale=_vector(shape.size_m)).encode()
+            after = fm.ModelPrimitive(override_color=True, url=shape.url).encode()
+            parts += wire.submessage(entity_field, [before, *colour, after])
         else:
-            primitives["models"].append(fm.ModelPrimitive(pose=pose, scale=size, color=colour,
-                                                          override_color=True, url=shape.url))
+            parts += wire.submessage(entity_field, [_primitive(shape, None).encode(), *colour])
+    return parts
+
+
+def _pressure(time_ns: int, scene: SceneView) -> bytes:
+    """The ``/pressure`` JSON message."""
+    channels = scene.solver.channels
+    sec, nsec = divmod(time_ns, 1_000_000_000)
+    return json.dumps({"timestamp": {"sec": sec, "nsec": nsec},
+                       "pressure_pa": dict(zip(channels.names, channels.pressure_pa.tolist())),
+                       "command_pa": dict(zip(channels.names, channels.command_pa.tolist()))}).encode()
+
+
+def _primitives(entity: _LinkEntity) -> dict[str, list]:
+    """The primitives of one link's shapes in their own colours, by SceneEntity field."""
+    primitives: dict[str, list] = {name: [] for name, _, _ in _PRIMITIVE_FIELDS.values()}
+    for shape in entity.shapes:
+        primitives[_PRIMITIVE_FIELDS[shape.kind][0]].append(_primitive(shape, _colour(shape.rgba)))
     return primitives
+
+
+def _primitive(shape: _Shape, colour):
+    """A shape's primitive; ``colour`` None leaves the colour out."""
+    pose = _pose(shape.position_m, shape.orientation_xyzw)
+    size = _vector(shape.size_m)
+    if shape.kind == "cube":
+        return fm.CubePrimitive(pose=pose, size=size, color=colour)
+    if shape.kind == "sphere":
+        return fm.SpherePrimitive(pose=pose, size=size, color=colour)
+    if shape.kind == "cylinder":
+        return fm.CylinderPrimitive(pose=pose, size=size, bottom_scale=1.0, top_scale=1.0, color=colour)
+    return fm.ModelPrimitive(pose=pose, scale=size, color=colour, override_color=True, url=shape.url)
 
 
 def _nanoseconds(time_s: float) -> int:
