@@ -241,7 +241,8 @@ DEFAULT_BASELINE = Path("results/baseline/regression.csv")
 @click.option("--workers", "workers", type=int, multiple=True,
               help="Worker processes of the throughput scaling (repeat; default 1 2).")
 @click.option("--worker-trials", type=int, default=8, show_default=True,
-              help="Trials per object of each throughput batch (each batch runs twice, interleaved).")
+              help="Trials per object of the smaller throughput batch; the larger has twice as many, "
+                   "and the difference gives the rate with start-up cancelled (each runs twice, interleaved).")
 @click.option("--steps", "step_count", type=int, default=960, show_default=True,
               help="Steps of each bare / solver step-rate timing.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),

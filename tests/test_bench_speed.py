@@ -78,14 +78,24 @@ def test_loglog_slope_recovers_a_power_law():
     assert math.isnan(speed.loglog_slope([5], [1.0]))
 
 
+def test_steady_worker_throughput_cancels_the_start_up():
+    """Batches of 10 and 20 trials: one worker pays 2 s of start-up and 1 s per trial, two
+    workers 2 s more start-up and half a second per trial."""
+    fastest = {(1, 2): (12.0, 10), (1, 4): (22.0, 20), (2, 2): (9.0, 10), (2, 4): (14.0, 20)}
+    rows = {(r["section"], r["case"]): r for r in speed.worker_rows(fastest)}
+    assert rows["workers_steady", "2"]["ratio"] == pytest.approx(2.0)
+    assert rows["workers", "2"]["ratio"] == pytest.approx((20 / 14) / (20 / 22))
+    assert rows["workers_steady", "1"]["ratio"] == rows["workers", "1"]["ratio"] == 1.0
+
+
 def test_speed_command_writes_csv_and_plot(one_object, tmp_path, monkeypatch):
     tiny = speed.SpeedBenchConfig(segments=(2, 5), fingers=(2,), objects=(0, 1), workers=(1,),
-                                  worker_trials_per_object=1, worker_repeats=1, step_count=10, scene_duration_s=0.05,
+                                  worker_trials_per_object=1, worker_repeats=1, trial_repeats=1, step_count=10, scene_duration_s=0.05,
                                   stand_duration_s=0.05)
     rows = speed.speed_rows(one_object, tiny)
     sections = {r["section"] for r in rows}
     assert sections == {"trial", "split", "step", "segments", "finger_segments", "slope", "fingers", "objects",
-                        "workers"}
+                        "workers", "workers_steady"}
     assert len({tuple(r) for r in rows}) == 1  # every row has the same columns
     logged = [r for r in rows if r["section"] == "trial" and r["case"] == "loop"]
     assert [r["x"] for r in logged] == [0, 1]

@@ -11,7 +11,7 @@ ratios between cases carry the answer and the machine's noise mostly cancels:
   model against ``SoftJointSolver.step`` (and the scene's loop), from the same saved state;
 - scaling: :func:`trial_cost` against segments (:func:`with_segments`) and fingers
   (:func:`with_fingers`), :func:`scene_cost` against objects on the belt, and
-  :func:`batch_throughput` against worker processes; :func:`loglog_slope` fits the exponent.
+  :func:`batch_wall_s` and :func:`worker_rows` against worker processes; :func:`loglog_slope` fits the exponent.
 
 Speed is never asserted against a wall-clock threshold in tests: the machine is shared.
 """
@@ -362,16 +362,43 @@ def stand_cost(model: FingerModel, settings: SolverSettings, duration_s: float, 
         return 1.0 / (rate * settings.dt_s)
 
 
-def batch_throughput(scenario, workers: int, trials_per_object: int) -> tuple[float, int]:
-    """Trials per wall second of a batch (logging off) with ``workers`` processes, and its size.
+def batch_wall_s(scenario, workers: int, trials_per_object: int) -> tuple[float, int]:
+    """Wall seconds of a batch (logging off) with ``workers`` processes, and its size.
 
     Process start-up (spawn, imports, compiling the robot) is included: a user pays it too.
     """
     with tempfile.TemporaryDirectory(prefix="softsim-speed-") as folder:
         start = time.perf_counter()
         summary = run_batch(scenario, folder, workers=workers, progress=False, trials=trials_per_object)
-        wall = time.perf_counter() - start
-    return summary.trials_run / wall, summary.trials_run
+        return time.perf_counter() - start, summary.trials_run
+
+
+def worker_rows(fastest: dict[tuple[int, int], tuple[float, int]]) -> list[dict]:
+    """Throughput rows from the fastest (wall s, trials) of each (workers, trials per object).
+
+    ``workers``: trials per wall second of the largest batch, start-up included. ``workers_steady``
+    (with two batch sizes): the extra trials of the larger batch over the extra wall time, so the
+    fixed start-up (spawning workers, their imports and first scene) cancels: the rate a long
+    batch (a sweep of thousands of trials) runs at. Ratios are against the first worker count.
+    """
+    counts = sorted({w for w, _ in fastest})
+    sizes = sorted({k for _, k in fastest})
+    rows = []
+    total = {w: fastest[w, sizes[-1]][1] / fastest[w, sizes[-1]][0] for w in counts}
+    for w in counts:
+        wall, trials = fastest[w, sizes[-1]]
+        rows.append(_row("workers", f"{w}", w, None, wall, ratio=total[w] / total[counts[0]],
+                         note=f"{trials} trials, {total[w]:.3f} trials/s, start-up included"))
+    if len(sizes) > 1:
+        steady = {}
+        for w in counts:
+            (small_wall, small), (large_wall, large) = fastest[w, sizes[0]], fastest[w, sizes[-1]]
+            steady[w] = (large - small) / (large_wall - small_wall)
+        for w in counts:
+            rows.append(_row("workers_steady", f"{w}", w, None, None, ratio=steady[w] / steady[counts[0]],
+                             note=f"{steady[w]:.3f} trials/s between batches of {fastest[w, sizes[0]][1]} and "
+                                  f"{fastest[w, sizes[-1]][1]} trials (start-up cancelled)"))
+    return rows
 
 
 def loglog_slope(x: Sequence[float], y: Sequence[float]) -> float:
@@ -391,6 +418,7 @@ class SpeedBenchConfig:
     workers: tuple[int, ...] = (1, 2)
     worker_trials_per_object: int = 8
     worker_repeats: int = 2
+    trial_repeats: int = 3  # the default trial, logging off and on, interleaved
     step_count: int = 960
     scene_duration_s: float = 2.0
     stand_duration_s: float = 10.0
@@ -413,16 +441,21 @@ def speed_rows(scenario, config: SpeedBenchConfig = SpeedBenchConfig(), log_fold
     Sections: ``trial`` (per phase and whole loop, logging off and on; ``x`` is 1 with
     logging), ``split`` (pybullet calls inside the trial; ``ratio`` is the share of the loop's
     wall time), ``step`` (bare, solver, loop steps/s of the scene and of the gripper alone;
-    ``ratio`` is the rate against bare), ``segments``, ``fingers``, ``objects``, ``workers``
-    (cost per simulated second, ``ratio`` against the first case; for workers, throughput
-    against one worker) and ``slope``.
+    ``ratio`` is the rate against bare), ``segments``, ``fingers``, ``objects`` (cost per
+    simulated second, ``ratio`` against the first case), ``workers`` and ``workers_steady``
+    (throughput against one worker, see :func:`worker_rows`) and ``slope``.
     """
     spec = first_trial(scenario)
     rows = []
     with tempfile.TemporaryDirectory(prefix="softsim-speed-") as scratch:
         folder = Path(log_folder or scratch)
-        for logged in (False, True):
-            speed = trial_speed(scenario, spec, folder / "speed_trial.mcap" if logged else None)
+        fastest = {}
+        for _ in range(config.trial_repeats):  # interleaved, fastest loop of each: noise only slows
+            for logged in (False, True):
+                speed = trial_speed(scenario, spec, folder / "speed_trial.mcap" if logged else None)
+                if logged not in fastest or speed.loop.wall_s < fastest[logged].loop.wall_s:
+                    fastest[logged] = speed
+        for logged, speed in fastest.items():
             note = f"{speed.result.object} seed {speed.result.seed}: {speed.result.outcome}"
             for phase in speed.phases + (speed.loop,):
                 rows.append(_row("trial", phase.phase, int(logged), phase.sim_s, phase.wall_s, note=note))
@@ -482,13 +515,11 @@ def speed_rows(scenario, config: SpeedBenchConfig = SpeedBenchConfig(), log_fold
             object_costs.append(cost)
             rows.append(_row("objects", f"{n}", n, 1.0, cost, ratio=cost / object_costs[0],
                              note="scene loop, objects riding the belt"))
-        best = {w: (0.0, 0) for w in config.workers}
-        for _ in range(config.worker_repeats):  # interleaved, best of each: noise only slows a run
+        sizes = (config.worker_trials_per_object, 2 * config.worker_trials_per_object)
+        fastest = {(w, k): (math.inf, 0) for w in config.workers for k in sizes}
+        for _ in range(config.worker_repeats):  # interleaved, fastest of each: noise only slows a run
             for w in config.workers:
-                rate, trials = batch_throughput(scenario, w, config.worker_trials_per_object)
-                best[w] = max(best[w], (rate, trials))
-        first_rate = best[config.workers[0]][0]
-        for w, (rate, trials) in best.items():
-            rows.append(_row("workers", f"{w}", w, None, trials / rate, ratio=rate / first_rate,
-                             note=f"{trials} trials, {rate:.3f} trials/s, best of {config.worker_repeats}"))
+                for k in sizes:
+                    fastest[w, k] = min(fastest[w, k], batch_wall_s(scenario, w, k))
+        rows += worker_rows(fastest)
     return rows

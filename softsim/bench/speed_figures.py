@@ -39,7 +39,7 @@ def speed_figure(rows: Sequence[dict]) -> Figure:
     segments.set_ylabel("wall s per simulated s (trial loop)")
     segments.set_title(f"cost against segments: log-log slope {slope:.2f}")
 
-    for section, marker in (("fingers", "o-"), ("objects", "s-"), ("workers", "^-")):
+    for section, marker in (("fingers", "o-"), ("objects", "s-"), ("workers", "^-"), ("workers_steady", "v--")):
         mine = [r for r in rows if r["section"] == section]
         if mine:
             others.plot([r["x"] for r in mine], [r["ratio"] for r in mine], marker, label=section)
