@@ -150,6 +150,35 @@ def test_user_objects_run_with_no_code_change(index):
     assert result.outcome == "success", result.reason
 
 
+class VisualShapeCount:
+    """Counts the robot's visual meshes at the start; says nothing of ``reads_visuals``."""
+
+    sample_period_s = 1e6
+
+    def on_start(self, info, scene):
+        shapes = p.getVisualShapeData(scene.robot, physicsClientId=scene.client)
+        self.meshes = sum(shape[2] == p.GEOM_MESH for shape in shapes)
+
+    def on_sample(self, time_s, scene):
+        pass
+
+    def on_event(self, time_s, name, detail):
+        pass
+
+    def on_end(self, outcome, reason, metrics):
+        pass
+
+
+def test_robot_visuals_load_unless_every_observer_declines_them_and_physics_never_reads_them(quick):
+    reader, blind = VisualShapeCount(), VisualShapeCount()
+    blind.reads_visuals = False
+    seen = run_trial(quick, _spec(quick, 1, seed=4), [reader]).row()
+    unseen = run_trial(quick, _spec(quick, 1, seed=4), [blind]).row()
+    assert reader.meshes > 0 and blind.meshes == 0  # the arm's meshes: most of the robot's load
+    seen.pop("wall_time_s"), unseen.pop("wall_time_s")
+    assert seen == unseen
+
+
 def test_observers_are_told_the_resolved_scenario(quick):
     """Logs carry the resolved scenario as metadata: a trial can be rerun from its log alone."""
     from softsim.task.scenario import dump_scenario

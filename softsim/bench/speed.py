@@ -72,6 +72,7 @@ class PhaseClock:
     """
 
     sample_period_s = 1e6  # on_sample only at the first step: the clock costs nothing per step
+    reads_visuals = False
 
     def __init__(self) -> None:
         self.phases: list[PhaseTime] = []

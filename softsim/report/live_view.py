@@ -59,6 +59,8 @@ def _x_display_opens() -> bool:
 class LiveViewObserver:
     """Mirrors a running trial into the client ``client`` (a GUI, or DIRECT in tests)."""
 
+    reads_visuals = False  # its robot copy is loaded from the compiled URDF, with its own visuals
+
     def __init__(self, client: int, sample_period_s: float = 1.0 / 60.0, real_time: bool = True):
         self.client = client
         self.sample_period_s = sample_period_s

@@ -8,6 +8,10 @@ observer can always close its files cleanly.
 
 Data flows one way: an observer never changes the simulation, so a trial's result is the same
 whether or not anybody watches it.
+
+An observer that never reads the robot's visual shapes may say so with a class attribute
+``reads_visuals = False``: a trial whose observers all say so (or that has none) loads the robot
+without them, about 35 ms less per trial. Observers without the attribute are taken to read them.
 """
 
 from __future__ import annotations

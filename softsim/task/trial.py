@@ -189,7 +189,8 @@ def run_trial(scenario, spec: TrialSpec, observers=(), plan: ArmPlan | None = No
         pressure = np.minimum(pressure_nominal * np.asarray(draw.pressure_pa), max_pressure)
         record.pressure_pa = float(np.mean(pressure))
         timeline_guess_s = 60.0
-        scene = build_scene(scenario, draw.belt_speed_m_s, timeline_guess_s)
+        scene = build_scene(scenario, draw.belt_speed_m_s, timeline_guess_s,
+                            robot_visuals=any(getattr(o, "reads_visuals", True) for o in observers))
         plan = plan if plan is not None else plan_for(scenario, spec.object_index)
         timeline = _Timeline(scenario, plan, draw, dt)
         solver = scene.start(plan.start_rad, scenario.robot.solver_settings())

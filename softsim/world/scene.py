@@ -82,13 +82,19 @@ def compile_robot(robot) -> CompiledModel:
     return compile_description(check_description(description, loaded.document))
 
 
-def scene_urdf_text(compiled: CompiledModel) -> str:
-    """The compiled URDF without the collision shapes of the arm links that can touch nothing."""
+def scene_urdf_text(compiled: CompiledModel, visuals: bool = True) -> str:
+    """The compiled URDF without the collision shapes of the arm links that can touch nothing;
+    without ``visuals``, without any visual shape either, for when nothing renders or logs the
+    robot (the arm's visual meshes are most of its load, 35 ms of 40; pybullet then reports the
+    collision shapes as the visuals)."""
     robot = ET.fromstring(compiled.urdf_text)
     for link in robot.iter("link"):
         if link.get("name") in ARM_LINKS_WITHOUT_COLLISION:
             for collision in link.findall("collision"):
                 link.remove(collision)
+        if not visuals:
+            for visual in link.findall("visual"):
+                link.remove(visual)
     return ET.tostring(robot, encoding="unicode")
 
 
@@ -131,12 +137,12 @@ def load_arm_body(client: int, compiled: CompiledModel, base_xyz_m) -> int:
     return _load_urdf(client, arm_urdf_text(compiled), base_xyz_m)
 
 
-def load_robot_body(client: int, compiled: CompiledModel, base_xyz_m=(0.0, 0.0, 0.0)) -> int:
+def load_robot_body(client: int, compiled: CompiledModel, base_xyz_m=(0.0, 0.0, 0.0), visuals: bool = True) -> int:
     """Load the scene's URDF of the robot (fixed base, fixed links merged) into ``client``.
 
     SoftsimError if the merged robot has more links than pybullet can report the state of.
     """
-    body = _load_urdf(client, scene_urdf_text(compiled), base_xyz_m)
+    body = _load_urdf(client, scene_urdf_text(compiled, visuals), base_xyz_m)
     links = p.getNumJoints(body, physicsClientId=client)
     if links > PYBULLET_MAX_LINKS:
         raise SoftsimError(
@@ -189,9 +195,11 @@ def frame_pose(client: int, body: int, link: int, frame: CarriedFrame):
     return p.multiplyTransforms(state[4], state[5], frame.xyz_m, frame.quat_xyzw)
 
 
-def load_robot(client: int, compiled: CompiledModel, base_xyz_m, finger_friction: float) -> RobotBody:
-    """Load the compiled robot (fixed base, fixed links merged) and zero the arm's joint damping."""
-    body = load_robot_body(client, compiled, base_xyz_m)
+def load_robot(client: int, compiled: CompiledModel, base_xyz_m, finger_friction: float,
+               visuals: bool = True) -> RobotBody:
+    """Load the compiled robot (fixed base, fixed links merged; its visual shapes only with
+    ``visuals``) and zero the arm's joint damping."""
+    body = load_robot_body(client, compiled, base_xyz_m, visuals)
     links = link_indices_by_name(client, body)
     joints = joint_indices_by_name(client, body)
     arm_joints = [joints[name] for name in compiled.arm_joint_names]
@@ -268,8 +276,9 @@ class Scene:
         p.disconnect(physicsClientId=self.client)
 
 
-def build_scene(scenario, belt_speed_m_s: float, episode_duration_s: float) -> Scene:
-    """Build floor, conveyor (running at ``belt_speed_m_s``), box and robot in a fresh client."""
+def build_scene(scenario, belt_speed_m_s: float, episode_duration_s: float, robot_visuals: bool = True) -> Scene:
+    """Build floor, conveyor (running at ``belt_speed_m_s``), box and robot in a fresh client
+    (the robot's visual shapes only with ``robot_visuals``: physics never reads them)."""
     world = scenario.world
     client = connect(scenario.robot.dt_s, world.gravity_m_s2, scenario.robot.solver_iterations)
     try:
@@ -285,7 +294,7 @@ def build_scene(scenario, belt_speed_m_s: float, episode_duration_s: float) -> S
         box = Box(client, BoxSpec(tuple(box_config.inner_size_m), box_config.wall_thickness_m,
                                   tuple(box_config.position_m), box_config.yaw_rad, box_config.friction))
         robot = load_robot(client, compile_robot(scenario.robot), scenario.robot.base_xyz_m,
-                           scenario.robot.finger_friction)
+                           scenario.robot.finger_friction, robot_visuals)
     except BaseException:
         p.disconnect(physicsClientId=client)
         raise
