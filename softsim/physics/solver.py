@@ -341,9 +341,7 @@ class SoftJointSolver:
         mass, bias = self._mass_and_bias(full_q, full_v)
         minv = np.linalg.inv(mass)
         g = np.zeros((2 * n + 1, 2 * n + 1))
-        g[:n, n:2 * n] = np.eye(n)
-        g[n:2 * n, :n] = -minv * self.stiffness[None, :]
-        g[n:2 * n, n:2 * n] = -minv @ self.damping
+        g[:2 * n, :2 * n] = _chain_rate(minv, self.stiffness, self.damping)
         g[n:2 * n, 2 * n] = minv @ (self.stiffness * rest + self._external_torque(full_q) - bias)
         return g, mass, bias
 
@@ -424,12 +422,7 @@ class SoftJointSolver:
         undamped finger blows up at w_max h = 21 and holds at 5, a damped one holds at 1 substep
         up to w_max h = 55000. So the substep is the longest over which every mode faster than
         w h = 5 loses at least half its amplitude."""
-        n = len(self.stiffness)
-        rate = np.zeros((2 * n, 2 * n))
-        rate[:n, n:] = np.eye(n)
-        rate[n:, :n] = -np.linalg.solve(mass, np.diag(self.stiffness))
-        rate[n:, n:] = -np.linalg.solve(mass, self.damping)
-        modes = np.linalg.eigvals(rate)
+        modes = np.linalg.eigvals(_chain_rate(np.linalg.inv(mass), self.stiffness, self.damping))
         dt = self.settings.dt_s
         for substeps in range(self.settings.substeps, 10**7):
             h = dt / substeps
@@ -578,6 +571,16 @@ def _stable_inertia_scale(mass, rot, stiffness, damping, dt):
     return hi, damping_at(mass + (hi - 1.0) * rot)
 
 
+def _chain_rate(minv, stiffness, damping) -> np.ndarray:
+    """A = [[0, I], [-M^-1 K, -M^-1 C]]: the linear chain as (q, v)' = A (q, v) about its rest."""
+    n = len(stiffness)
+    rate = np.zeros((2 * n, 2 * n))
+    rate[:n, n:] = np.eye(n)
+    rate[n:, :n] = -minv * stiffness[None, :]
+    rate[n:, n:] = -minv @ damping
+    return rate
+
+
 def _first_mode(mass, stiffness, damping):
     """Damping ratio and angular frequency (rad/s) of a linear chain's first mode."""
     omega2, shapes = np.linalg.eig(np.linalg.solve(mass, np.diag(stiffness)))
@@ -612,8 +615,6 @@ def _first_frequencies_hz(mass, table: SoftJointTable) -> np.ndarray:
         dofs = table.finger_dofs(f)
         result.append(_lowest_omega(mass[np.ix_(dofs, dofs)], table.stiffness[dofs]) / (2 * math.pi))
     return np.array(result)
-
-
 
 
 def _prepare_body(physics_client: int, table: SoftJointTable) -> None:
