@@ -2,27 +2,48 @@
 
 softsim's own error type is mapped to exit code 2 here, in one place, so no command prints a
 traceback for bad input.
+
+A subcommand's module is imported only when that command runs (or when the group's help lists
+them all): together they import scipy.stats, matplotlib and the benches, 2.1 s before any work,
+where ``softsim run`` needs 0.6 s of it.
 """
 
 from __future__ import annotations
 
+import importlib
 import sys
 
 import click
 
 from softsim import __version__
-from softsim.cli.bench import bench
-from softsim.cli.calibrate import calibrate
-from softsim.cli.describe import check_command, compile_command, schema_command
-from softsim.cli.report import report_command
-from softsim.cli.run import run
-from softsim.cli.sweep import sweep_command
-from softsim.cli.view import view_command
 from softsim.errors import SoftsimError
+
+COMMANDS = {
+    "compile": "softsim.cli.describe:compile_command",
+    "check": "softsim.cli.describe:check_command",
+    "schema": "softsim.cli.describe:schema_command",
+    "calibrate": "softsim.cli.calibrate:calibrate",
+    "run": "softsim.cli.run:run",
+    "sweep": "softsim.cli.sweep:sweep_command",
+    "report": "softsim.cli.report:report_command",
+    "view": "softsim.cli.view:view_command",
+    "bench": "softsim.cli.bench:bench",
+}
+"""Each subcommand's name and where it lives (``module:attribute``)."""
 
 
 class SoftsimGroup(click.Group):
-    """A click group that turns a SoftsimError into ``file:line:col: field: message``, exit 2."""
+    """A click group that imports a subcommand's module on first use and turns a SoftsimError
+    into ``file:line:col: field: message``, exit 2."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in COMMANDS:
+            return None
+        module, attribute = COMMANDS[name].split(":")
+        return getattr(importlib.import_module(module), attribute)
 
     def invoke(self, ctx: click.Context):
         try:
@@ -40,11 +61,6 @@ def cli() -> None:
     Describe the robot once in YAML (or xacro), compile it to a URDF with soft-joint tags, run
     batches of conveyor pick-and-place trials on pybullet, sweep designs, report, and bench.
     """
-
-
-for command in (compile_command, check_command, schema_command, calibrate, run, sweep_command,
-                report_command, view_command, bench):
-    cli.add_command(command)
 
 
 def main() -> None:

@@ -47,7 +47,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as p
-from scipy.linalg import expm, matrix_balance
 
 from softsim.errors import SoftsimError
 from softsim.physics.actuation import ChannelBank
@@ -641,6 +640,9 @@ def _apply_force(physics_client: int, body: int, ext: ExternalForce) -> None:
 def _expm_balanced(matrix: np.ndarray) -> np.ndarray:
     """exp(matrix), computed on its diagonally balanced form: a stiff chain's generator mixes
     rad/s and rad/s^2 entries many orders of magnitude apart, where plain scaling and squaring
-    loses its accuracy."""
+    loses its accuracy. scipy.linalg is imported here, by rk4 alone: it is a third of the
+    import time of a trial worker that never runs rk4."""
+    from scipy.linalg import expm, matrix_balance
+
     balanced, (scale, _) = matrix_balance(matrix, permute=False, separate=True)
     return expm(balanced) * scale[:, None] / scale[None, :]
