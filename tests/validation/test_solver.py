@@ -13,7 +13,7 @@ from softsim.bench.measurements import deflection, free_vibration, pinch_box, wr
 from softsim.bench.rig import FingerOverrides, FingerRig, finger_model, gripper_model
 from softsim.physics import references
 from softsim.errors import SoftsimError
-from softsim.physics.guard import Diverged
+from softsim.physics.guard import Diverged, GuardLimits
 from softsim.physics.solver import SolverSettings
 
 DESCRIPTION = Path(__file__).resolve().parents[2] / "descriptions" / "pneunet3.yaml"
@@ -164,6 +164,19 @@ def test_guard_reports_non_finite_state(finger):
         with pytest.raises(Diverged) as caught:
             rig.run(0.1)
     assert "non-finite" in caught.value.reason
+
+
+def test_guard_reports_energy_growth_when_no_speed_bound_catches_it(finger):
+    """With the speed bound lifted, the explicit blow-up is caught by its energy: the finger
+    holds more than ten times the energy of every joint bent by pi, which no pressure gives."""
+    settings = SolverSettings(integrator="euler", guard=GuardLimits(max_speed=math.inf))
+    with FingerRig(finger, settings) as rig:
+        rig.solver.channels.set_pressure([30e3])
+        with pytest.raises(Diverged) as caught:
+            rig.run(1.0)
+    assert "finger energy" in caught.value.reason and "with no input" in caught.value.reason
+    assert caught.value.joint.startswith(finger.name)
+    assert 0 < caught.value.time_s < 1.0
 
 
 def test_default_is_stable_at_the_extremes_of_its_own_step(finger):
