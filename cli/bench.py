@@ -8,11 +8,17 @@ from pathlib import Path
 
 import click
 
+from softsim.bench.speed import SpeedBenchConfig
 from softsim.bench.stability import MAX_RK4_SUBSTEPS
 from softsim.errors import SoftsimError
 from softsim.physics.solver import INTEGRATORS, SolverSettings
 
 DEFAULT_OUT = Path("results/bench")
+SPEED_DEFAULTS = SpeedBenchConfig()
+
+
+def _listed(values) -> str:
+    return " ".join(str(v) for v in values)
 
 
 def finger_options(command):
@@ -233,17 +239,17 @@ DEFAULT_BASELINE = Path("results/baseline/regression.csv")
 @click.argument("scenario_path", metavar="SCENARIO.yaml", default=DEFAULT_SCENARIO,
                 type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--segments", "segments", type=int, multiple=True,
-              help="Segment counts of the scaling (repeat; default 2 5 10 20 50).")
+              help=f"Segment counts of the scaling (repeat; default {_listed(SPEED_DEFAULTS.segments)}).")
 @click.option("--fingers", "fingers", type=int, multiple=True,
-              help="Finger counts of the scaling (repeat; default 2..6).")
+              help=f"Finger counts of the scaling (repeat; default {_listed(SPEED_DEFAULTS.fingers)}).")
 @click.option("--objects", "objects", type=int, multiple=True,
-              help="Objects on the belt of the scaling (repeat; default 0 1 2 3 5).")
+              help=f"Objects on the belt of the scaling (repeat; default {_listed(SPEED_DEFAULTS.objects)}).")
 @click.option("--workers", "workers", type=int, multiple=True,
-              help="Worker processes of the throughput scaling (repeat; default 1 2).")
-@click.option("--worker-trials", type=int, default=8, show_default=True,
+              help=f"Worker processes of the throughput scaling (repeat; default {_listed(SPEED_DEFAULTS.workers)}).")
+@click.option("--worker-trials", type=int, default=SPEED_DEFAULTS.worker_trials_per_object, show_default=True,
               help="Trials per object of the smaller throughput batch; the larger has twice as many, "
                    "and the difference gives the rate with start-up cancelled (each runs twice, interleaved).")
-@click.option("--steps", "step_count", type=int, default=960, show_default=True,
+@click.option("--steps", "step_count", type=int, default=SPEED_DEFAULTS.step_count, show_default=True,
               help="Steps of each bare / solver step-rate timing.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=DEFAULT_OUT, show_default=True, help="Folder for speed.csv and speed.png.")
@@ -255,11 +261,11 @@ def speed(scenario_path, segments, fingers, objects, workers, worker_trials, ste
     numbers, on a shared machine. Example: softsim bench speed --workers 1 --workers 2
     """
     from softsim.bench.outputs import format_table, save_figure, write_csv
-    from softsim.bench.speed import SpeedBenchConfig, speed_rows
+    from softsim.bench.speed import speed_rows
     from softsim.bench.speed_figures import speed_figure
     from softsim.task.scenario import load_scenario
 
-    defaults = SpeedBenchConfig()
+    defaults = SPEED_DEFAULTS
     for name, values in (("--segments", segments), ("--fingers", fingers), ("--workers", workers)):
         if any(v < 1 for v in values):
             raise SoftsimError("must be >= 1", field_path=name)
