@@ -111,3 +111,58 @@ def test_an_unreachable_waypoint_is_a_clear_error(kinematics):
     assert raised.value.field_path == "transfer"
     assert raised.value.message.startswith("the arm cannot reach waypoint 'transfer' at (2.000, 0.000, 0.300) m")
     assert "IK residual" in raised.value.message
+
+
+def _xarm_with(tmp_path: Path, joint: str, edit) -> Path:
+    """A copy of the default description whose xArm URDF has ``edit(joint block)`` applied."""
+    import shutil
+
+    import pybullet_data
+
+    arm_dir = tmp_path / "xarm"
+    shutil.copytree(Path(pybullet_data.getDataPath()) / "xarm", arm_dir)
+    urdf = arm_dir / "xarm6_robot.urdf"
+    text = urdf.read_text()
+    start = text.index(f'<joint name="{joint}"')
+    end = text.index("</joint>", start)
+    urdf.write_text(text[:start] + edit(text[start:end]) + text[end:])
+    descriptions = QUICK.parent.parent / "descriptions"
+    description = (descriptions / "pneunet3.yaml").read_text()
+    description = description.replace("pybullet_data:xarm/xarm6_robot.urdf", str(urdf))
+    description = description.replace("file: calibration/", f"file: {descriptions / 'calibration'}/")
+    path = tmp_path / "robot.yaml"
+    path.write_text(description)
+    return path
+
+
+def test_a_continuous_arm_joint_is_unbounded_and_driven(tmp_path):
+    """pybullet reports a continuous joint as limited to 0 > -1 with no effort: the planner would
+    clip every solution to -1 rad and the motor would hold nothing. The compiled URDF's own
+    limits are used instead, and the default scenario's waypoints are all reached."""
+    import re
+
+    def continuous(block: str) -> str:
+        return re.sub(r'(lower|upper)="[^"]*"\s*', "", block.replace('type="revolute"', 'type="continuous"'))
+
+    description = _xarm_with(tmp_path, "joint1", continuous)
+    scenario_text = QUICK.read_text()
+    scenario_text = re.sub(r"description: .*", f"description: {description}", scenario_text)
+    scenario_path = tmp_path / "quick.yaml"
+    scenario_path.write_text(scenario_text)
+    scenario = load_scenario(scenario_path)  # checks every waypoint's reach
+    kinematics = planner._kinematics(scenario.robot, scenario.world.gravity_m_s2)
+    assert kinematics.robot.lower_limits_rad[0] == -np.inf and kinematics.robot.upper_limits_rad[0] == np.inf
+    assert kinematics.robot.effort_limits_n_m[0] == pytest.approx(50.0)
+    assert planner.plan_for(scenario, 0).descend.q_rad.shape[1] == 6
+
+
+def test_an_arm_joint_without_effort_is_a_clear_error(tmp_path):
+    from click.testing import CliRunner
+
+    from softsim.cli.main import cli
+
+    description = _xarm_with(tmp_path, "joint2", lambda block: block.replace('effort="50.0"', 'effort="0"'))
+    result = CliRunner().invoke(cli, ["check", str(description)])
+    assert result.exit_code == 2 and "Traceback" not in result.output
+    assert "robot.yaml:" in result.output and ": arm.path: arm joint 'joint2' has effort 0" in result.output
+    assert "arm.joints.joint2.effort_nm" in result.output

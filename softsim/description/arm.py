@@ -42,6 +42,40 @@ class ArmParts:
     link_names: tuple[str, ...]
 
 
+@dataclass(frozen=True)
+class JointLimits:
+    """A movable joint's limits as its URDF ``<limit>`` states them: position (rad, or m for a
+    prismatic joint; a continuous joint has -inf and +inf), effort (N m or N) and speed."""
+
+    lower: float
+    upper: float
+    effort: float
+    velocity: float
+
+
+def joint_limits(joint: ET.Element) -> JointLimits:
+    """The limits of a URDF joint element (pybullet itself reports a continuous joint with
+    limits 0 > -1 and effort and speed 0, whatever its ``<limit>`` says)."""
+    limit = joint.find("limit")
+    attrib = limit.attrib if limit is not None else {}
+    bounded = joint.attrib.get("type") != "continuous"
+    return JointLimits(
+        lower=float(attrib.get("lower", 0.0)) if bounded else -math.inf,
+        upper=float(attrib.get("upper", 0.0)) if bounded else math.inf,
+        effort=float(attrib.get("effort", 0.0)),
+        velocity=float(attrib.get("velocity", 0.0)),
+    )
+
+
+def motor_limit_problem(name: str, limits: JointLimits) -> str | None:
+    """What is wrong with an arm joint's effort and speed limits, or None: the joint's position
+    motor is capped by the effort and the planner times its motions by the speed."""
+    if limits.effort > 0 and limits.velocity > 0:
+        return None
+    return (f"arm joint {name!r} has effort {limits.effort:g} and velocity {limits.velocity:g}: both must "
+            "be > 0 (its position motor is capped by the effort, its motions are timed by the speed)")
+
+
 def build_dh_arm(arm: DhArm) -> ArmParts:
     """Links and joints of an arm given by its DH table."""
     elements: list[ET.Element] = [ue.material("softsim_arm", (0.9, 0.45, 0.1, 1.0))]
@@ -163,6 +197,11 @@ def merge_urdf_arm(arm: UrdfArm, loaded: LoadedDescription) -> ArmParts:
         if name not in movable:
             raise document.error(("arm", "joints", name), f"no movable arm joint named {name!r}", key=True)
         _override_limits(by_name[name], override.model_dump(), document, ("arm", "joints", name))
+    for name in movable:
+        problem = motor_limit_problem(name, joint_limits(by_name[name]))
+        if problem:
+            raise document.error(("arm", "joints", name) if name in arm.joints else ("arm", "path"),
+                                 f"{problem}; set them with arm.joints.{name}.effort_nm and velocity_rad_s")
     elements = [e for e in robot if e.tag == "material"]
     elements += [links[name] for name in links if name in keep_links]
     elements += kept_joints

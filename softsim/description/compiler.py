@@ -28,7 +28,10 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from softsim.description import urdf_elements as ue
-from softsim.description.arm import ARM_JOINT_COUNT, MOVABLE_TYPES, ArmParts, build_dh_arm, merge_urdf_arm
+from softsim.description.arm import (
+    ARM_JOINT_COUNT, MOVABLE_TYPES, ArmParts, JointLimits, build_dh_arm, joint_limits, merge_urdf_arm,
+    motor_limit_problem,
+)
 from softsim.description.mechanics import (
     first_bending_omega_rad_s,
     proportional_damping,
@@ -77,6 +80,8 @@ class CompiledModel:
     soft_joints: tuple[SoftJointTag, ...]
     channels: tuple[ChannelTag, ...]
     arm_joint_names: tuple[str, ...]
+    arm_joint_limits: tuple[JointLimits, ...]
+    """Limits of the arm joints, in the order of ``arm_joint_names``."""
     link_count: int
     joint_count: int
 
@@ -297,20 +302,24 @@ def compiled_from_urdf(urdf_text: str, location: Location) -> CompiledModel:
         if tag.dof not in DOFS or tag.stiffness <= 0 or tag.damping < 0:
             raise SoftsimError(f"soft joint {tag.joint_name!r}: bad dof, stiffness or damping", location)
     soft_names = {t.joint_name for t in soft_joints}
-    arm_joints = tuple(
-        j.attrib["name"] for j in robot.iter("joint")
-        if j.attrib.get("type") in MOVABLE_TYPES and j.attrib["name"] not in soft_names
-    )
+    arm_joints = [j for j in robot.iter("joint")
+                  if j.attrib.get("type") in MOVABLE_TYPES and j.attrib["name"] not in soft_names]
     if len(arm_joints) != ARM_JOINT_COUNT:
         raise SoftsimError(
             f"the robot has {len(arm_joints)} movable arm joints, softsim needs {ARM_JOINT_COUNT}", location
         )
+    limits = tuple(joint_limits(j) for j in arm_joints)
+    for joint, limit in zip(arm_joints, limits):
+        problem = motor_limit_problem(joint.attrib["name"], limit)
+        if problem:
+            raise SoftsimError(problem, location, field_path=f"joint[{joint.attrib['name']}].limit")
     return CompiledModel(
         name=robot.attrib.get("name", ""),
         urdf_text=urdf_text,
         soft_joints=tuple(soft_joints),
         channels=tuple(channels),
-        arm_joint_names=arm_joints,
+        arm_joint_names=tuple(j.attrib["name"] for j in arm_joints),
+        arm_joint_limits=limits,
         link_count=len(robot.findall("link")),
         joint_count=len(robot.findall("joint")),
     )

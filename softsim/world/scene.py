@@ -198,12 +198,12 @@ def frame_pose(client: int, body: int, link: int, frame: CarriedFrame):
 def load_robot(client: int, compiled: CompiledModel, base_xyz_m, finger_friction: float,
                visuals: bool = True) -> RobotBody:
     """Load the compiled robot (fixed base, fixed links merged; its visual shapes only with
-    ``visuals``) and zero the arm's joint damping."""
+    ``visuals``) and zero the arm's joint damping. The arm's limits come from the compiled URDF,
+    not from pybullet, which reports a continuous joint as bounded by 0 > -1 with no effort."""
     body = load_robot_body(client, compiled, base_xyz_m, visuals)
     links = link_indices_by_name(client, body)
     joints = joint_indices_by_name(client, body)
     arm_joints = [joints[name] for name in compiled.arm_joint_names]
-    infos = [p.getJointInfo(body, j, physicsClientId=client) for j in arm_joints]
     for j in arm_joints:  # URDF damping breaks position tracking (DESIGN.md section 4)
         p.changeDynamics(body, j, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0,
                          physicsClientId=client)
@@ -220,10 +220,10 @@ def load_robot(client: int, compiled: CompiledModel, base_xyz_m, finger_friction
     return RobotBody(
         client=client, body=body, compiled=compiled, links=links, arm_joints=arm_joints,
         palm_link=palm, finger_links=finger_links,
-        effort_limits_n_m=[info[10] for info in infos],
-        speed_limits_rad_s=np.array([info[11] for info in infos]),
-        lower_limits_rad=np.array([info[8] for info in infos]),
-        upper_limits_rad=np.array([info[9] for info in infos]),
+        effort_limits_n_m=[limit.effort for limit in compiled.arm_joint_limits],
+        speed_limits_rad_s=np.array([limit.velocity for limit in compiled.arm_joint_limits]),
+        lower_limits_rad=np.array([limit.lower for limit in compiled.arm_joint_limits]),
+        upper_limits_rad=np.array([limit.upper for limit in compiled.arm_joint_limits]),
         tip_depth_m=abs(float(palm_z - tip_z)),
         palm_in_link=palm_frame,
     )
