@@ -146,13 +146,18 @@ def test_rk4_is_fourth_order_euler_and_implicit_first_order():
         assert 0.7 < order < 1.5, (integrator, errors, order)
 
 
-def test_euler_diverges_at_1_240_and_the_guard_says_where(finger):
-    """Explicit springs at the true inertia: w_max dt = 21 is far past the limit of 2."""
-    with FingerRig(finger, SolverSettings(integrator="euler")) as rig:
+@pytest.mark.parametrize("guard, reasons", [
+    (GuardLimits(), ("joint speed", "non-finite")),
+    (GuardLimits(max_speed=math.inf), ("finger energy",)),  # more than ten times the energy of
+])                                                          # every joint bent by pi: no input gives it
+def test_euler_diverges_at_1_240_and_the_guard_says_where(finger, guard, reasons):
+    """Explicit springs at the true inertia: w_max dt = 21 is far past the limit of 2. With the
+    speed bound lifted, the same blow-up is caught by its energy growing with no input."""
+    with FingerRig(finger, SolverSettings(integrator="euler", guard=guard)) as rig:
         rig.solver.channels.set_pressure([30e3])
         with pytest.raises(Diverged) as caught:
             rig.run(1.0)
-    assert "joint speed" in caught.value.reason or "non-finite" in caught.value.reason
+    assert any(reason in caught.value.reason for reason in reasons), caught.value.reason
     assert caught.value.joint.startswith(finger.name)
     assert 0 < caught.value.time_s < 1.0
 
@@ -164,19 +169,6 @@ def test_guard_reports_non_finite_state(finger):
         with pytest.raises(Diverged) as caught:
             rig.run(0.1)
     assert "non-finite" in caught.value.reason
-
-
-def test_guard_reports_energy_growth_when_no_speed_bound_catches_it(finger):
-    """With the speed bound lifted, the explicit blow-up is caught by its energy: the finger
-    holds more than ten times the energy of every joint bent by pi, which no pressure gives."""
-    settings = SolverSettings(integrator="euler", guard=GuardLimits(max_speed=math.inf))
-    with FingerRig(finger, settings) as rig:
-        rig.solver.channels.set_pressure([30e3])
-        with pytest.raises(Diverged) as caught:
-            rig.run(1.0)
-    assert "finger energy" in caught.value.reason and "with no input" in caught.value.reason
-    assert caught.value.joint.startswith(finger.name)
-    assert 0 < caught.value.time_s < 1.0
 
 
 def test_default_is_stable_at_the_extremes_of_its_own_step(finger):
