@@ -83,3 +83,15 @@ def test_bench_csv_writes_numpy_floats_as_plain_numbers(tmp_path):
 
     path = write_csv(tmp_path / "x.csv", [{"error_percent": np.float64(-2.5), "n": np.int64(3)}])
     assert path.read_text() == "error_percent,n\n-2.5,3\n"
+
+
+def test_task_tradeoff_row_says_outcomes_accuracy_and_cost():
+    """One setting of the task trade-off on the quick scenario: the row names the setting, counts
+    the outcomes, and gives the successes' median slip and place error and the real-time factor."""
+    from softsim.bench.tradeoff import task_tradeoff
+
+    (row,) = task_tradeoff(ROOT / "scenarios" / "quick.yaml", 1, configs=[("scaled", 1, 5)])
+    assert (row.integrator, row.substeps, row.solver_iterations, row.trials) == ("scaled", 1, 5, 5)
+    assert f"success {row.successes}" in row.outcomes and row.successes >= 1
+    assert 0 <= row.median_slip_m < 0.05 and 0 <= row.median_place_error_m < 0.2
+    assert row.real_time_factor > 0

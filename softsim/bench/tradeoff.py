@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import math
+import statistics
 import tempfile
 import time
 from collections import Counter
@@ -130,18 +131,26 @@ def run_tradeoff(description: Path, configs: list[Configuration] | None = None) 
     return mark_pareto([measure(description, c, references[c.segments]) for c in configs])
 
 
-TASK_CONFIGURATIONS = (("scaled", 1), ("scaled", 2), ("implicit", 1), ("rk4", 1), ("euler", 1))
+TASK_CONFIGURATIONS = (("scaled", 1, 10), ("scaled", 2, 10), ("scaled", 1, 5), ("scaled", 1, 20),
+                       ("implicit", 1, 10), ("rk4", 1, 10), ("euler", 1, 10))
+"""(integrator, substeps, pybullet contact solver iterations) of each task setting: the soft-joint
+integrators at the scenario's 10 iterations, and the default with half and twice as many."""
 
 
 @dataclass(frozen=True)
 class TaskRow:
-    """One integrator setting on a pick-and-place scenario: successes and real-time factor."""
+    """One setting on a pick-and-place scenario: outcomes, how well the successes went, cost."""
 
     integrator: str
     substeps: int
+    solver_iterations: int
     trials: int
     successes: int
     outcomes: str  # e.g. "success 4, dropped 1"
+    median_slip_m: float
+    """Median over the successful trials of the object's shift in the palm while carried."""
+    median_place_error_m: float
+    """Median over the successful trials of the object's distance from the place pose."""
     real_time_factor: float
 
     def as_dict(self) -> dict:
@@ -150,15 +159,17 @@ class TaskRow:
 
 def task_tradeoff(scenario_path: Path, trials_per_object: int = 1,
                   configs=TASK_CONFIGURATIONS) -> list[TaskRow]:
-    """Run a scenario with each integrator setting (one worker): what the task itself says.
+    """Run a scenario with each setting (one worker): what the task itself says.
 
     The finger-level front above does not see friction; this does: a scheme that cannot hold
-    a grasp shows up as ``missed`` or ``dropped`` here, whatever its free-motion accuracy.
+    a grasp shows up as ``missed`` or ``dropped`` here, whatever its free-motion accuracy, and
+    a contact solve cut short shows in the slip and the place error before it drops anything.
     """
     base = load_scenario(scenario_path)
     rows = []
-    for integrator, substeps in configs:
-        robot = base.robot.model_copy(update={"integrator": integrator, "substeps": substeps})
+    for integrator, substeps, iterations in configs:
+        robot = base.robot.model_copy(update={"integrator": integrator, "substeps": substeps,
+                                              "solver_iterations": iterations})
         scenario = base.model_copy(update={"robot": robot, "trials_per_object": trials_per_object})
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
@@ -167,7 +178,12 @@ def task_tradeoff(scenario_path: Path, trials_per_object: int = 1,
             trials = list(csv.DictReader(open(Path(out) / "trials.csv", encoding="utf-8")))
         simulated = sum(float(r["sim_time_s"] or 0.0) for r in trials)
         counts = Counter(r["outcome"] for r in trials)
-        rows.append(TaskRow(integrator, substeps, len(trials), counts["success"],
+        successes = [r for r in trials if r["outcome"] == "success"]
+
+        def median(column: str) -> float:
+            return statistics.median(float(r[column]) for r in successes) if successes else math.nan
+
+        rows.append(TaskRow(integrator, substeps, iterations, len(trials), counts["success"],
                             ", ".join(f"{k} {v}" for k, v in sorted(counts.items())),
-                            simulated / wall))
+                            median("slip_m"), median("place_error_m"), simulated / wall))
     return rows
