@@ -91,6 +91,32 @@ def test_killed_batch_resumes_to_the_same_table(quick, reference, tmp_path):
     assert _table(tmp_path / "summary.csv") == _table(reference / "summary.csv")
 
 
+def test_a_worker_killed_mid_trial_costs_only_a_rerun(quick, reference, tmp_path):
+    """SIGKILL one worker process (as the out-of-memory killer would) while the batch runs: the
+    trial it held is run again in a new worker and the table comes out as if nothing happened.
+    (A multiprocessing.Pool would have waited for that trial forever.)"""
+    import multiprocessing
+    import threading
+
+    finished = []
+    batch = threading.Thread(target=lambda: finished.append(
+        run_batch(quick, tmp_path, workers=2, trials=2, progress=False)))
+    batch.start()
+    trials = tmp_path / "trials.csv"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and batch.is_alive():
+        if trials.is_file() and len(trials.read_text().splitlines()) >= 3:  # header + 2 rows
+            break
+        time.sleep(0.05)
+    workers = multiprocessing.active_children()
+    assert batch.is_alive() and workers, "the batch finished before a worker could be killed"
+    os.kill(workers[0].pid, signal.SIGKILL)
+    batch.join(timeout=240)
+    assert not batch.is_alive() and finished, "the batch did not finish after losing a worker"
+    assert _table(trials) == _table(reference / "trials.csv")
+    assert _table(tmp_path / "summary.csv") == _table(reference / "summary.csv")
+
+
 def test_resume_refuses_another_scenario(quick, reference):
     with pytest.raises(SoftsimError, match="different scenario"):
         run_batch(quick, reference, workers=1, trials=3, resume=True, progress=False)

@@ -1,80 +1,27 @@
-"""Executors: thin adapters that map a pure function over jobs and yield results as they complete.
+"""Executors for sweeps: thin adapters that map a pure function over jobs and yield results as
+they complete.
 
 Both have one method, ``map_unordered(function, jobs)``, yielding ``(index, result)`` pairs in
-completion order, where ``result`` is the function's return value or a :class:`WorkerDied` when
-the process running that job died (killed, ``os._exit``, out of memory). They never retry: the
-sweep runner decides that, the same way for both.
+completion order, where ``result`` is the function's return value or a
+:class:`~softsim.task.workers.WorkerDied` when the process running that job died (killed,
+``os._exit``, out of memory). They never retry: :func:`softsim.task.workers.map_with_retries`
+does, the same way for both.
 
-- :class:`LocalExecutor`: processes on this machine (``concurrent.futures`` with ``spawn``).
-  At most ``workers`` jobs are in flight, so a dying worker takes down only the jobs that were
-  running; the broken pool is replaced and the other jobs go on.
+- :class:`~softsim.task.workers.LocalExecutor`: processes on this machine (``softsim run``
+  uses it too).
 - :class:`RayExecutor`: Ray tasks (``max_retries=0``: a crash is reported, not hidden) on the
   cluster at ``address``, or on a local Ray with ``workers`` CPUs started for the sweep.
 """
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
 from typing import Any
 
 from softsim.errors import SoftsimError
-from softsim.task.workers import single_threaded_workers
+from softsim.task.workers import LocalExecutor, WorkerDied
 
 EXECUTORS = ("local", "ray")
-
-
-@dataclass(frozen=True)
-class WorkerDied:
-    """The process running a job died before returning; ``reason`` says how, in plain words."""
-
-    reason: str
-
-
-class LocalExecutor:
-    """Processes on this machine; nothing to start.
-
-    While entered, the worker processes it spawns get one BLAS thread each
-    (:func:`softsim.task.workers.single_threaded_workers`).
-    """
-
-    def __init__(self, workers: int):
-        if workers < 1:
-            raise SoftsimError(f"must be >= 1 (got {workers})", field_path="--workers")
-        self.workers = workers
-        self._threads = None
-
-    def __enter__(self) -> LocalExecutor:
-        self._threads = single_threaded_workers()
-        self._threads.__enter__()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._threads.__exit__(*exc)
-
-    def map_unordered(self, function: Callable, jobs: Sequence[tuple]) -> Iterator[tuple[int, Any]]:
-        """``function(*jobs[i])`` for every i, yielded as ``(i, result or WorkerDied)`` on completion."""
-        waiting = list(range(len(jobs)))[::-1]
-        context = multiprocessing.get_context("spawn")
-        while waiting:
-            with ProcessPoolExecutor(min(self.workers, len(waiting)), mp_context=context) as pool:
-                running = {}
-                broken = False
-                while (waiting and not broken) or running:
-                    while waiting and not broken and len(running) < self.workers:
-                        index = waiting.pop()
-                        running[pool.submit(function, *jobs[index])] = index
-                    done, _ = wait(running, return_when=FIRST_COMPLETED)
-                    for future in done:
-                        index = running.pop(future)
-                        try:
-                            yield index, future.result()
-                        except BrokenProcessPool:
-                            broken = True
-                            yield index, WorkerDied("the process pool broke while it ran (a worker process died)")
 
 
 class RayExecutor:

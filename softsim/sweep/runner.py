@@ -36,7 +36,6 @@ from ruamel.yaml import YAML
 
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location, SoftsimError
-from softsim.sweep.executors import WorkerDied
 from softsim.sweep.plots import write_plots
 from softsim.sweep.points import run_point_trial
 from softsim.sweep.spec import Sweep
@@ -50,14 +49,15 @@ from softsim.task.batch import (
     summary_columns,
     summary_row,
     expand_trials,
+    lost_trial_row,
     summarise,
 )
 from softsim.task.scenario import ObjectConfig, dump_scenario
 from softsim.task.trial import TrialResult, TrialSpec
+from softsim.task.workers import MAX_ATTEMPTS, WorkerDied, map_with_retries
 
 SWEEP_YAML = "sweep.yaml"
 ALL_OBJECTS = "all"
-DEFAULT_MAX_ATTEMPTS = 3
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,7 @@ def value_text(value: Any) -> str:
 
 
 def run_sweep(sweep: Sweep, out_dir: str | Path, executor, resume: bool = False, progress: bool = True,
-              max_attempts: int = DEFAULT_MAX_ATTEMPTS) -> SweepSummary:
+              max_attempts: int = MAX_ATTEMPTS) -> SweepSummary:
     """Run every trial of the sweep (the missing ones with ``resume``) on ``executor``; write the tables.
 
     ``executor`` is a :mod:`softsim.sweep.executors` executor, already entered.
@@ -169,41 +169,26 @@ def _run(sweep: Sweep, todo: list[tuple[int, TrialSpec]], trials_path: Path, exe
 
     tasks = {task.point: task for task in sweep.tasks}
     values = {point.point: point.values for point in sweep.points}
-    attempts: dict[tuple[int, int], int] = {}
-    reasons: dict[tuple[int, int], str] = {}
+    retried = 0
     bar = tqdm(total=total, initial=done, unit="trial", desc=sweep.name, disable=not progress, dynamic_ncols=True)
     with open(trials_path, "a", encoding="utf-8", newline="") as stream:
         writer = csv.DictWriter(stream, fieldnames=trial_columns(sweep), lineterminator="\n")
         try:
-            while todo:
-                again = []
-                jobs = [(tasks[point], spec) for point, spec in todo]
-                for index, result in executor.map_unordered(run_point_trial, jobs):
-                    point, spec = todo[index]
-                    key = (point, spec.trial)
-                    attempts[key] = attempts.get(key, 0) + 1
-                    if isinstance(result, WorkerDied):
-                        reasons[key] = f"{result.reason} (attempt {attempts[key]})"
-                        if attempts[key] < max_attempts:
-                            again.append(todo[index])
-                            continue
-                        result = _lost_trial_row(spec, f"{result.reason} on each of {max_attempts} attempts")
-                    writer.writerow({"point": str(point), **dict(zip(sweep.columns, map(value_text, values[point]))),
-                                     **result, "attempts": str(attempts[key]), "retry_reason": reasons.get(key, "")})
-                    stream.flush()
-                    bar.update(1)
-                    bar.set_postfix_str(f"point {point} {result['object']}: {result['outcome']}", refresh=False)
-                todo = again
+            jobs = [(tasks[point], spec) for point, spec in todo]
+            for outcome in map_with_retries(executor, run_point_trial, jobs, max_attempts):
+                point, spec = todo[outcome.index]
+                result = outcome.result
+                if isinstance(result, WorkerDied):
+                    result = lost_trial_row(spec, f"{result.reason} on each of {max_attempts} attempts")
+                retried += bool(outcome.retry_reason)
+                writer.writerow({"point": str(point), **dict(zip(sweep.columns, map(value_text, values[point]))),
+                                 **result, "attempts": str(outcome.attempts), "retry_reason": outcome.retry_reason})
+                stream.flush()
+                bar.update(1)
+                bar.set_postfix_str(f"point {point} {result['object']}: {result['outcome']}", refresh=False)
         finally:
             bar.close()
-    return len(reasons)
-
-
-def _lost_trial_row(spec: TrialSpec, reason: str) -> dict[str, str]:
-    """The row of a trial that never completed: outcome error, the reason, no measurements."""
-    measured = {name: math.nan for name in TrialResult.columns()}
-    measured.update(trial=spec.trial, object=spec.object_name, seed=spec.seed, outcome="error", reason=reason)
-    return TrialResult(**measured).row()
+    return retried
 
 
 def _point_summary(sweep: Sweep, task, rows: list[dict]) -> PointSummary:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import multiprocessing
 import statistics
 import sys
 from collections.abc import Callable
@@ -36,8 +35,8 @@ from softsim.errors import Location, SoftsimError
 from softsim.task.observer import TrialInfo
 from softsim.task.planner import ArmPlan, plan_for
 from softsim.task.scenario import Scenario, dump_scenario, with_overrides
-from softsim.task.workers import single_threaded_workers
 from softsim.task.trial import OUTCOMES, TrialResult, TrialSpec, run_trial, trial_info
+from softsim.task.workers import LocalExecutor, WorkerDied, map_with_retries
 
 TRIALS_CSV = "trials.csv"
 SUMMARY_CSV = "summary.csv"
@@ -216,11 +215,14 @@ def _run(scenario, todo, trials_path: Path, workers: int, factory, progress: boo
             else:
                 # planned here once (at load, usually), not again in every worker: IK is slow
                 plans = [plan_for(scenario, i) for i in range(len(scenario.objects))]
-                context = multiprocessing.get_context("spawn")
-                with single_threaded_workers(), context.Pool(min(workers, len(todo))) as pool:
-                    jobs = [(scenario, spec, factory, plans[spec.object_index]) for spec in todo]
-                    for row in pool.imap_unordered(_run_job, jobs):
-                        finished(row)
+                jobs = [(scenario, spec, factory, plans[spec.object_index]) for spec in todo]
+                with LocalExecutor(min(workers, len(todo))) as executor:
+                    for outcome in map_with_retries(executor, run_one, jobs):
+                        result = outcome.result
+                        if isinstance(result, WorkerDied):
+                            result = lost_trial_row(todo[outcome.index],
+                                                    f"{result.reason} on each of {outcome.attempts} attempts")
+                        finished(result)
         finally:
             bar.close()
 
@@ -231,9 +233,11 @@ def run_one(scenario, spec: TrialSpec, factory: ObserverFactory | None, plan: Ar
     return run_trial(scenario, spec, observers, plan).row()
 
 
-def _run_job(job) -> dict:
-    """Worker entry point (top level, so the pool can pickle it)."""
-    return run_one(*job)
+def lost_trial_row(spec: TrialSpec, reason: str) -> dict[str, str]:
+    """The row of a trial that never completed: outcome error, the reason, no measurements."""
+    measured = {name: math.nan for name in TrialResult.columns()}
+    measured.update(trial=spec.trial, object=spec.object_name, seed=spec.seed, outcome="error", reason=reason)
+    return TrialResult(**measured).row()
 
 
 def summarise(scenario: Scenario, rows: list[dict]) -> list[ObjectSummary]:
