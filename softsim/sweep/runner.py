@@ -48,12 +48,12 @@ from softsim.task.batch import (
     summary_columns,
     summary_row,
     expand_trials,
-    lost_trial_row,
     summarise,
+    trial_row,
 )
 from softsim.task.scenario import ObjectConfig, dump_scenario
 from softsim.task.trial import TrialResult, TrialSpec
-from softsim.task.workers import MAX_ATTEMPTS, WorkerDied, map_with_retries
+from softsim.task.workers import MAX_ATTEMPTS, map_with_retries
 
 SWEEP_YAML = "sweep.yaml"
 ALL_OBJECTS = "all"
@@ -176,9 +176,7 @@ def _run(sweep: Sweep, todo: list[tuple[int, TrialSpec]], trials_path: Path, exe
             jobs = [(tasks[point], spec) for point, spec in todo]
             for outcome in map_with_retries(executor, run_point_trial, jobs, max_attempts):
                 point, spec = todo[outcome.index]
-                result = outcome.result
-                if isinstance(result, WorkerDied):
-                    result = lost_trial_row(spec, f"{result.reason} on each of {max_attempts} attempts")
+                result = trial_row(outcome, spec)
                 retried += bool(outcome.retry_reason)
                 writer.writerow({"point": str(point), **dict(zip(sweep.columns, map(value_text, values[point]))),
                                  **result, "attempts": str(outcome.attempts), "retry_reason": outcome.retry_reason})

@@ -36,7 +36,7 @@ from softsim.task.observer import TrialInfo
 from softsim.task.planner import ArmPlan, plan_for
 from softsim.task.scenario import Scenario, dump_scenario, with_overrides
 from softsim.task.trial import OUTCOMES, TrialResult, TrialSpec, run_trial, trial_info
-from softsim.task.workers import LocalExecutor, WorkerDied, map_with_retries
+from softsim.task.workers import JobOutcome, LocalExecutor, WorkerDied, map_with_retries
 
 TRIALS_CSV = "trials.csv"
 SUMMARY_CSV = "summary.csv"
@@ -218,11 +218,7 @@ def _run(scenario, todo, trials_path: Path, workers: int, factory, progress: boo
                 jobs = [(scenario, spec, factory, plans[spec.object_index]) for spec in todo]
                 with LocalExecutor(min(workers, len(todo))) as executor:
                     for outcome in map_with_retries(executor, run_one, jobs):
-                        result = outcome.result
-                        if isinstance(result, WorkerDied):
-                            result = lost_trial_row(todo[outcome.index],
-                                                    f"{result.reason} on each of {outcome.attempts} attempts")
-                        finished(result)
+                        finished(trial_row(outcome, todo[outcome.index]))
         finally:
             bar.close()
 
@@ -233,10 +229,14 @@ def run_one(scenario, spec: TrialSpec, factory: ObserverFactory | None, plan: Ar
     return run_trial(scenario, spec, observers, plan).row()
 
 
-def lost_trial_row(spec: TrialSpec, reason: str) -> dict[str, str]:
-    """The row of a trial that never completed: outcome error, the reason, no measurements."""
+def trial_row(outcome: JobOutcome, spec: TrialSpec) -> dict[str, str]:
+    """The CSV row of a trial run by ``map_with_retries``: its own, or, when its worker died on
+    every attempt, an ``error`` row saying so, with no measurements."""
+    if not isinstance(outcome.result, WorkerDied):
+        return outcome.result
     measured = {name: math.nan for name in TrialResult.columns()}
-    measured.update(trial=spec.trial, object=spec.object_name, seed=spec.seed, outcome="error", reason=reason)
+    measured.update(trial=spec.trial, object=spec.object_name, seed=spec.seed, outcome="error",
+                    reason=f"{outcome.result.reason} on each of {outcome.attempts} attempts")
     return TrialResult(**measured).row()
 
 
