@@ -199,7 +199,7 @@ def stability(description, integrators, duration_s, max_rk4_substeps, rk4_tolera
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=DEFAULT_OUT, show_default=True, help="Folder for the CSV and PNG.")
 @click.option("--task", "task_scenario", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Also run this scenario with each integrator and contact-iteration setting (outcomes, slip, place error, real-time factor).")
+              help="Also run this scenario with each integrator, step and contact-iteration setting (outcomes, slip, place error, real-time factor).")
 @click.option("--task-trials", type=int, default=1, show_default=True,
               help="Trials per object for --task.")
 def tradeoff(description, out_dir, task_scenario, task_trials):

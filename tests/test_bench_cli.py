@@ -88,10 +88,11 @@ def test_bench_csv_writes_numpy_floats_as_plain_numbers(tmp_path):
 def test_task_tradeoff_row_says_outcomes_accuracy_and_cost():
     """One setting of the task trade-off on the quick scenario: the row names the setting, counts
     the outcomes, and gives the successes' median slip and place error and the real-time factor."""
-    from softsim.bench.tradeoff import task_tradeoff
+    from softsim.bench.tradeoff import TaskSetting, task_tradeoff
 
-    (row,) = task_tradeoff(ROOT / "scenarios" / "quick.yaml", 1, configs=[("scaled", 1, 5)])
-    assert (row.integrator, row.substeps, row.solver_iterations, row.trials) == ("scaled", 1, 5, 5)
+    setting = TaskSetting("scaled", 1 / 200, 1, 5)
+    (row,) = task_tradeoff(ROOT / "scenarios" / "quick.yaml", 1, settings=[setting])
+    assert (row.integrator, row.dt_s, row.substeps, row.solver_iterations, row.trials) == ("scaled", 1 / 200, 1, 5, 5)
     assert f"success {row.successes}" in row.outcomes and row.successes >= 1
     assert 0 <= row.median_slip_m < 0.05 and 0 <= row.median_place_error_m < 0.2
     assert row.real_time_factor > 0

@@ -149,7 +149,7 @@ def test_tags_round_trip_to_the_formulas(compiled):
     model, path = compiled["four_finger_xarm6.yaml"]
     joints, channels = read_soft_tags(path.read_text())
     assert tuple(joints) == model.soft_joints
-    e, nu, rho, length, n, w, t, zeta = 1.2e6, 0.49, 1080.0, 0.09, 8, 0.018, 0.015, 0.15
+    e, rho, length, n, w, t, zeta = 1.2e6, 1080.0, 0.09, 8, 0.018, 0.015, 0.15
     ds = length / n
     omega_1 = 1.8751**2 * math.sqrt(e * w * t**3 / 12 / (rho * w * t * length**4))
     expected = {"bend": e * w * t**3 / 12 / ds, "lateral": e * t * w**3 / 12 / ds}

@@ -7,6 +7,7 @@ Every run uses one small sweep: one object (the dwarf of the quick scenario), se
 from __future__ import annotations
 
 import csv
+import importlib.util
 import io
 import os
 import signal
@@ -28,11 +29,7 @@ from softsim.sweep.spec import load_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 RAY_MISSING = "ray is not installed (pip install -e '.[ray]')"
-try:
-    import ray  # noqa: F401
-    HAVE_RAY = True
-except ImportError:
-    HAVE_RAY = False
+HAVE_RAY = importlib.util.find_spec("ray") is not None
 
 SCENARIO = f"""name: one
 seed: 7

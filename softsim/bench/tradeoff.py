@@ -131,10 +131,27 @@ def run_tradeoff(description: Path, configs: list[Configuration] | None = None) 
     return mark_pareto([measure(description, c, references[c.segments]) for c in configs])
 
 
-TASK_CONFIGURATIONS = (("scaled", 1, 10), ("scaled", 2, 10), ("scaled", 1, 5), ("scaled", 1, 20),
-                       ("implicit", 1, 10), ("rk4", 1, 10), ("euler", 1, 10))
-"""(integrator, substeps, pybullet contact solver iterations) of each task setting: the soft-joint
-integrators at the scenario's 10 iterations, and the default with half and twice as many."""
+@dataclass(frozen=True)
+class TaskSetting:
+    """One setting of the task trade-off: the soft-joint integrator, the physics step (s), its
+    substeps, and pybullet's contact solver iterations."""
+
+    integrator: str
+    dt_s: float
+    substeps: int
+    solver_iterations: int
+
+
+TASK_SETTINGS = (
+    TaskSetting("scaled", 1 / 240, 1, 10), TaskSetting("scaled", 1 / 240, 2, 10),
+    TaskSetting("scaled", 1 / 240, 1, 5), TaskSetting("scaled", 1 / 240, 1, 20),
+    TaskSetting("scaled", 1 / 200, 1, 10), TaskSetting("scaled", 1 / 160, 1, 10),
+    TaskSetting("scaled", 1 / 120, 1, 10),
+    TaskSetting("implicit", 1 / 240, 1, 10), TaskSetting("rk4", 1 / 240, 1, 10),
+    TaskSetting("euler", 1 / 240, 1, 10),
+)
+"""The soft-joint integrators at the shipped 1/240 s and 10 iterations; the default with half
+and twice the iterations, and at the coarser steps a faster trial would need."""
 
 
 @dataclass(frozen=True)
@@ -142,6 +159,7 @@ class TaskRow:
     """One setting on a pick-and-place scenario: outcomes, how well the successes went, cost."""
 
     integrator: str
+    dt_s: float
     substeps: int
     solver_iterations: int
     trials: int
@@ -158,7 +176,7 @@ class TaskRow:
 
 
 def task_tradeoff(scenario_path: Path, trials_per_object: int = 1,
-                  configs=TASK_CONFIGURATIONS) -> list[TaskRow]:
+                  settings=TASK_SETTINGS) -> list[TaskRow]:
     """Run a scenario with each setting (one worker): what the task itself says.
 
     The finger-level front above does not see friction; this does: a scheme that cannot hold
@@ -167,9 +185,8 @@ def task_tradeoff(scenario_path: Path, trials_per_object: int = 1,
     """
     base = load_scenario(scenario_path)
     rows = []
-    for integrator, substeps, iterations in configs:
-        robot = base.robot.model_copy(update={"integrator": integrator, "substeps": substeps,
-                                              "solver_iterations": iterations})
+    for setting in settings:
+        robot = base.robot.model_copy(update=asdict(setting))
         scenario = base.model_copy(update={"robot": robot, "trials_per_object": trials_per_object})
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
@@ -183,7 +200,8 @@ def task_tradeoff(scenario_path: Path, trials_per_object: int = 1,
         def median(column: str) -> float:
             return statistics.median(float(r[column]) for r in successes) if successes else math.nan
 
-        rows.append(TaskRow(integrator, substeps, iterations, len(trials), counts["success"],
-                            ", ".join(f"{k} {v}" for k, v in sorted(counts.items())),
-                            median("slip_m"), median("place_error_m"), simulated / wall))
+        rows.append(TaskRow(**asdict(setting), trials=len(trials), successes=counts["success"],
+                            outcomes=", ".join(f"{k} {v}" for k, v in sorted(counts.items())),
+                            median_slip_m=median("slip_m"), median_place_error_m=median("place_error_m"),
+                            real_time_factor=simulated / wall))
     return rows
