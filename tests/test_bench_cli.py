@@ -90,9 +90,10 @@ def test_task_tradeoff_row_says_outcomes_accuracy_and_cost():
     the outcomes, and gives the successes' median slip and place error and the real-time factor."""
     from softsim.bench.tradeoff import TaskSetting, task_tradeoff
 
-    setting = TaskSetting("scaled", 1 / 200, 1, 5)
+    setting = TaskSetting("scaled", 1 / 200, 1, 5, friction_anchor=False)
     (row,) = task_tradeoff(ROOT / "scenarios" / "quick.yaml", 1, settings=[setting])
-    assert (row.integrator, row.dt_s, row.substeps, row.solver_iterations, row.trials) == ("scaled", 1 / 200, 1, 5, 5)
+    assert (row.integrator, row.dt_s, row.substeps, row.solver_iterations, row.friction_anchor, row.trials) == (
+        "scaled", 1 / 200, 1, 5, False, 5)
     assert f"success {row.successes}" in row.outcomes and row.successes >= 1
     assert 0 <= row.median_slip_m < 0.05 and 0 <= row.median_place_error_m < 0.2
     assert row.real_time_factor > 0

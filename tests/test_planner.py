@@ -35,7 +35,7 @@ def kinematics(quick):
 def robot(quick):
     """The full robot (fingers and all) in a client of its own, as a trial loads it."""
     client = connect(quick.robot.dt_s, quick.world.gravity_m_s2)
-    yield load_robot(client, compile_robot(quick.robot), quick.robot.base_xyz_m, quick.robot.finger_friction)
+    yield load_robot(client, compile_robot(quick.robot), quick.robot.base_xyz_m, quick.robot.pad_contact())
     p.disconnect(physicsClientId=client)
 
 

@@ -106,7 +106,8 @@ def test_zero_pressure_is_missed(quick):
 
 
 def test_weak_grasp_is_dropped(quick):
-    result = run_trial(_with_task(quick, pressure_pa=15000.0), _spec(quick, 2))
+    """A third of the grasp pressure lifts the stapler, the heaviest object, and loses it."""
+    result = run_trial(_with_task(quick, pressure_pa=15000.0), _spec(quick, 3))
     assert result.outcome == "dropped", result.reason
 
 

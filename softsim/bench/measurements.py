@@ -17,6 +17,7 @@ import pybullet as p
 from softsim.bench.rig import FingerModel, FingerRig
 from softsim.physics import references
 from softsim.physics.solver import SolverSettings
+from softsim.world.contact import PadContact
 
 
 @dataclass(frozen=True)
@@ -214,7 +215,8 @@ def pinch_box(model: FingerModel, settings: SolverSettings, box_mass_kg: float =
 
     The box starts held in place (mass 0) while the fingers close, then gets its mass; slip is
     its displacement during the hold. ``friction`` is the coefficient of both the box and the fingers'
-    contact (pybullet multiplies the two bodies' coefficients, so the finger links get 1).
+    contact (pybullet multiplies the two bodies' coefficients, so the finger links get 1), with
+    the task's pad contact (friction anchors).
     """
     with FingerRig(model, settings, gravity_m_s2=9.81) as rig:
         client = rig.client
@@ -224,8 +226,7 @@ def pinch_box(model: FingerModel, settings: SolverSettings, box_mass_kg: float =
         box = p.createMultiBody(0.0, shape, basePosition=[0.0, 0.0, tip_z + half + 0.005],
                                 physicsClientId=client)
         p.changeDynamics(box, -1, lateralFriction=friction, physicsClientId=client)
-        for j in rig.solver.table.joint_index:
-            p.changeDynamics(rig.body, int(j), lateralFriction=1.0, physicsClientId=client)
+        PadContact(friction=1.0).apply(client, rig.body, (int(j) for j in rig.solver.table.joint_index))
         rig.solver.channels.command([pressure_pa] * len(rig.solver.channels.names))
         rig.run(grip_time_s)
         inertia = [box_mass_kg * box_size_m**2 / 6] * 3

@@ -134,24 +134,28 @@ def run_tradeoff(description: Path, configs: list[Configuration] | None = None) 
 @dataclass(frozen=True)
 class TaskSetting:
     """One setting of the task trade-off: the soft-joint integrator, the physics step (s), its
-    substeps, and pybullet's contact solver iterations."""
+    substeps, pybullet's contact solver iterations, and whether the pads' sticking contacts are
+    anchored."""
 
     integrator: str
     dt_s: float
     substeps: int
     solver_iterations: int
+    friction_anchor: bool = True
 
 
 TASK_SETTINGS = (
-    TaskSetting("scaled", 1 / 240, 1, 10), TaskSetting("scaled", 1 / 240, 2, 10),
+    TaskSetting("scaled", 1 / 240, 1, 10), TaskSetting("scaled", 1 / 240, 1, 10, friction_anchor=False),
+    TaskSetting("scaled", 1 / 240, 2, 10),
     TaskSetting("scaled", 1 / 240, 1, 5), TaskSetting("scaled", 1 / 240, 1, 20),
     TaskSetting("scaled", 1 / 200, 1, 10), TaskSetting("scaled", 1 / 160, 1, 10),
     TaskSetting("scaled", 1 / 120, 1, 10),
     TaskSetting("implicit", 1 / 240, 1, 10), TaskSetting("rk4", 1 / 240, 1, 10),
     TaskSetting("euler", 1 / 240, 1, 10),
 )
-"""The soft-joint integrators at the shipped 1/240 s and 10 iterations; the default with half
-and twice the iterations, and at the coarser steps a faster trial would need."""
+"""The soft-joint integrators at the shipped 1/240 s and 10 iterations; the default without
+friction anchors, with half and twice the iterations, and at the coarser steps a faster trial
+would need."""
 
 
 @dataclass(frozen=True)
@@ -162,6 +166,7 @@ class TaskRow:
     dt_s: float
     substeps: int
     solver_iterations: int
+    friction_anchor: bool
     trials: int
     successes: int
     outcomes: str  # e.g. "success 4, dropped 1"

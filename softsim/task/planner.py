@@ -321,7 +321,7 @@ def _kinematics(robot_config, gravity_m_s2: float) -> Kinematics:
     tip depth, and its arm-only body, which the IK works on."""
     client = connect(robot_config.dt_s, gravity_m_s2)
     compiled = compile_robot(robot_config)
-    robot = load_robot(client, compiled, robot_config.base_xyz_m, robot_config.finger_friction, visuals=False)
+    robot = load_robot(client, compiled, robot_config.base_xyz_m, robot_config.pad_contact(), visuals=False)
     return Kinematics(robot, load_arm_body(client, compiled, robot_config.base_xyz_m), HOME_RAD)
 
 

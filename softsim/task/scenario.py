@@ -25,6 +25,7 @@ from softsim.description.model import resolve_path
 from softsim.errors import SoftsimError
 from softsim.physics.solver import INTEGRATORS, SolverSettings
 from softsim.source import SourceDocument, StrictModel, dump_model, load_document, validate
+from softsim.world.contact import PadContact
 from softsim.world.objects import PYBULLET_DATA_PREFIX, load_library
 
 Vector2 = tuple[float, float]
@@ -64,11 +65,18 @@ class RobotConfig(StrictModel):
     finger_friction: float = Field(
         1.0, ge=0, description="Lateral friction of the finger and palm surfaces (silicone)."
     )
+    friction_anchor: bool = Field(
+        True, description="Anchor the fingers' and palm's sticking contacts, so a held object does not creep (pybullet's friction anchors)."
+    )
     base_xyz_m: Vector3 = Field((0.0, 0.0, 0.0), description="Arm base position in the world (m).")
     max_joint_speed_fraction: float = Field(
         0.5, gt=0, le=1, description="Planned joint speeds stay below this share of the URDF limit."
     )
     max_joint_accel_rad_s2: float = Field(6.0, gt=0, description="Planned joint acceleration limit.")
+
+    def pad_contact(self) -> PadContact:
+        """How the fingers and palm touch things."""
+        return PadContact(self.finger_friction, self.friction_anchor)
 
     def solver_settings(self) -> SolverSettings:
         """The soft-joint solver's settings this robot is simulated with."""

@@ -19,7 +19,8 @@ Friction: pybullet multiplies the two bodies' coefficients. Object values are me
 rubber-like surface (coefficient 1.0), so the fingers and palm get ``robot.finger_friction``
 (default 1.0, silicone rubber; Elastosil/Ecoflex-class silicone against smooth plastics is
 commonly quoted at 0.8-1.5) and the effective finger-object coefficient is the object's own
-(0.65 for PLA, 0.55 for ABS).
+(0.65 for PLA, 0.55 for ABS). Their sticking contacts are anchored (``robot.friction_anchor``,
+``softsim.world.contact``), so a held object does not creep in the grasp.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ from softsim.physics.soft_joints import build_table, joint_indices_by_name, link
 from softsim.physics.solver import SoftJointSolver, SolverSettings
 from softsim.task.observer import SceneView
 from softsim.world.box import Box, BoxSpec
+from softsim.world.contact import PadContact
 from softsim.world.conveyor import Conveyor, ConveyorSpec
 from softsim.world.objects import ObjectSpec, spawn
 
@@ -195,10 +197,10 @@ def frame_pose(client: int, body: int, link: int, frame: CarriedFrame):
     return p.multiplyTransforms(state[4], state[5], frame.xyz_m, frame.quat_xyzw)
 
 
-def load_robot(client: int, compiled: CompiledModel, base_xyz_m, finger_friction: float,
+def load_robot(client: int, compiled: CompiledModel, base_xyz_m, pads: PadContact,
                visuals: bool = True) -> RobotBody:
     """Load the compiled robot (fixed base, fixed links merged; its visual shapes only with
-    ``visuals``) and zero the arm's joint damping. The arm's limits come from the compiled URDF,
+    ``visuals``), zero the arm's joint damping and give the fingers and palm the ``pads`` contact. The arm's limits come from the compiled URDF,
     not from pybullet, which reports a continuous joint as bounded by 0 > -1 with no effort."""
     body = load_robot_body(client, compiled, base_xyz_m, visuals)
     links = link_indices_by_name(client, body)
@@ -212,8 +214,7 @@ def load_robot(client: int, compiled: CompiledModel, base_xyz_m, finger_friction
     palm = links[palm_frame.carrier]
     fingers = {t.finger for t in compiled.soft_joints}
     finger_links = frozenset(i for n, i in links.items() if n.split("_")[0] in fingers)
-    for link in sorted(finger_links | {palm}):
-        p.changeDynamics(body, link, lateralFriction=finger_friction, physicsClientId=client)
+    pads.apply(client, body, finger_links | {palm})
     palm_z = frame_pose(client, body, palm, palm_frame)[0][2]
     tips = [frames[f"{f}_tip"] for f in sorted(fingers)]
     tip_z = np.mean([frame_pose(client, body, links[t.carrier], t)[0][2] for t in tips])
@@ -294,7 +295,7 @@ def build_scene(scenario, belt_speed_m_s: float, episode_duration_s: float, robo
         box = Box(client, BoxSpec(tuple(box_config.inner_size_m), box_config.wall_thickness_m,
                                   tuple(box_config.position_m), box_config.yaw_rad, box_config.friction))
         robot = load_robot(client, compile_robot(scenario.robot), scenario.robot.base_xyz_m,
-                           scenario.robot.finger_friction, robot_visuals)
+                           scenario.robot.pad_contact(), robot_visuals)
     except BaseException:
         p.disconnect(physicsClientId=client)
         raise

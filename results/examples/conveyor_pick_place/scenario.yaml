@@ -11,6 +11,7 @@ robot:
   rk4_tolerance_rad: 0.001
   solver_iterations: 10
   finger_friction: 1.0
+  friction_anchor: true
   base_xyz_m: [0.0, 0.0, 0.0]
   max_joint_speed_fraction: 0.5
   max_joint_accel_rad_s2: 6.0
