@@ -1,13 +1,14 @@
 """How the finger pads and the palm touch things: Coulomb friction, with pybullet's friction anchors.
 
 pybullet's friction rows act on velocities only. A contact that should stick therefore creeps a
-little at every step: measured, a box on a slope at 90 % of its friction limit crept 2.1 mm in
-2 s at 1/240 s, and an object held in the default task crept a median 4.4 mm in the palm. With
-friction anchors (Bullet's ``BT_CONTACT_FLAG_FRICTION_ANCHOR``) a contact point whose friction
-stays inside the cone keeps its place on both bodies from step to step, and its friction rows
-also pull the two bodies back to it: the same box crept 0.003 mm. A point whose friction reaches
-mu times its normal force is replaced by the new one, i.e. it slides, and the friction impulse
-stays bounded by mu times the normal impulse either way (docs/world.md, "Contact").
+little at every step: measured, a 50 g block on an incline at 90 % of its friction limit crept
+1.3 mm in 2 s at 1/240 s, and an object held in the default task crept a median 4.4 mm in the
+palm. With friction anchors (Bullet's ``BT_CONTACT_FLAG_FRICTION_ANCHOR``) a contact point
+whose friction stays inside the cone keeps its place on both bodies from step to step, and its
+friction rows also pull the two bodies back to it: the same block crept 0.001 mm. A point whose
+friction reaches mu times its normal force is replaced by the new one, i.e. it slides, and the
+friction impulse stays bounded by mu times the normal impulse either way (docs/world.md,
+"Contact").
 """
 
 from __future__ import annotations

@@ -200,8 +200,9 @@ def frame_pose(client: int, body: int, link: int, frame: CarriedFrame):
 def load_robot(client: int, compiled: CompiledModel, base_xyz_m, pads: PadContact,
                visuals: bool = True) -> RobotBody:
     """Load the compiled robot (fixed base, fixed links merged; its visual shapes only with
-    ``visuals``), zero the arm's joint damping and give the fingers and palm the ``pads`` contact. The arm's limits come from the compiled URDF,
-    not from pybullet, which reports a continuous joint as bounded by 0 > -1 with no effort."""
+    ``visuals``), zero the arm's joint damping and give the fingers and palm the ``pads``
+    contact. The arm's limits come from the compiled URDF, not from pybullet, which reports a
+    continuous joint as bounded by 0 > -1 with no effort."""
     body = load_robot_body(client, compiled, base_xyz_m, visuals)
     links = link_indices_by_name(client, body)
     joints = joint_indices_by_name(client, body)
