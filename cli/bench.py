@@ -202,13 +202,17 @@ def stability(description, integrators, duration_s, max_rk4_substeps, rk4_tolera
               help="Also run this scenario with each integrator, step and contact-iteration setting (outcomes, slip, place error, real-time factor).")
 @click.option("--task-trials", type=int, default=1, show_default=True,
               help="Trials per object for --task.")
-def tradeoff(description, out_dir, task_scenario, task_trials):
+@click.option("--finger/--no-finger", default=True, show_default=True,
+              help="Run the finger-level trade-off (tradeoff.csv; about half an hour); --no-finger runs only --task.")
+def tradeoff(description, out_dir, task_scenario, task_trials, finger):
     """Error against the references (tip-load statics, frequency, damping, contact force and
     penetration on a cylinder) and wall time per simulated second for each integrator x dt x
-    substeps x segments; the Pareto front plotted. With --task, the same settings on a
-    pick-and-place scenario too, where friction decides (tradeoff_task.csv).
+    substeps x segments; the Pareto front plotted. With --task, the settings that matter on a
+    pick-and-place scenario too (integrator, step, contact iterations, friction anchors), where
+    friction decides (tradeoff_task.csv).
 
     Example: softsim bench tradeoff descriptions/pneunet3.yaml --task scenarios/quick.yaml
+    --task-trials 3 --no-finger
     """
     from softsim.bench.figures import tradeoff_figure
     from softsim.bench.outputs import format_table, save_figure, write_csv
@@ -218,10 +222,17 @@ def tradeoff(description, out_dir, task_scenario, task_trials):
     finger_model(description)
     if task_trials < 1:
         raise SoftsimError("must be >= 1", field_path="--task-trials")
-    rows = [r.as_dict() for r in run_tradeoff(description)]
-    write_csv(out_dir / "tradeoff.csv", rows)
-    save_figure(tradeoff_figure(rows), out_dir / "tradeoff.png")
-    click.echo(format_table(rows, list(rows[0])))
+    if not finger and task_scenario is None:
+        raise SoftsimError("--no-finger leaves nothing to run: give --task SCENARIO.yaml", field_path="--no-finger")
+    if task_scenario is not None:  # a bad scenario fails now, not after the finger trade-off
+        from softsim.task.scenario import load_scenario
+
+        load_scenario(task_scenario)
+    if finger:
+        rows = [r.as_dict() for r in run_tradeoff(description)]
+        write_csv(out_dir / "tradeoff.csv", rows)
+        save_figure(tradeoff_figure(rows), out_dir / "tradeoff.png")
+        click.echo(format_table(rows, list(rows[0])))
     if task_scenario is not None:
         from softsim.bench.tradeoff import task_tradeoff
 

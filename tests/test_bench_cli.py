@@ -52,6 +52,8 @@ def test_pressure_deflection_prints_a_table(tmp_path):
         (["frequency", DESCRIPTION, "--duration", "-1"], "--duration"),
         (["frequency", DESCRIPTION, "--damping-ratio", "-0.1"], "--damping-ratio"),
         (["stability", DESCRIPTION, "--duration", "0"], "--duration"),
+        (["tradeoff", DESCRIPTION, "--no-finger"], "--no-finger"),
+        (["tradeoff", DESCRIPTION, "--task", str(ROOT / "README.md")], "document"),
     ],
 )
 def test_bad_bench_input_is_a_clear_error(tmp_path, arguments, field):
