@@ -7,8 +7,9 @@ palm. With friction anchors (Bullet's ``BT_CONTACT_FLAG_FRICTION_ANCHOR``) a con
 whose friction stays inside the cone keeps its place on both bodies from step to step, and its
 friction rows also pull the two bodies back to it: the same block crept 0.001 mm. A point whose
 friction reaches mu times its normal force is replaced by the new one, i.e. it slides, and the
-friction impulse stays bounded by mu times the normal impulse either way (docs/world.md,
-"Contact").
+friction impulse stays bounded by mu times the normal impulse either way. The price: anchored
+points stay in the contact manifolds, so pybullet solves more contact rows, 16 % more
+instructions in its step over the default trial (docs/world.md, "Contact").
 """
 
 from __future__ import annotations
