@@ -201,7 +201,7 @@ def test_report_shows_what_the_scene_requires(reference):
     assert "## Sweep" in text and "What the scene requires: description.gripper.fingers.template.segments = 3" in text
 
 
-@pytest.mark.parametrize("name", ["sweep_segments.yaml", "sweep_pressure.yaml"])
+@pytest.mark.parametrize("name", ["sweep_segments.yaml", "sweep_pressure.yaml", "sweep_contact.yaml"])
 def test_shipped_sweeps_load_and_expand(name):
     sweep = load_sweep(ROOT / "scenarios" / name)
     assert len(sweep.points) >= 2
