@@ -6,6 +6,7 @@ Units on axes are human-facing (kPa, degrees, per cent) and labelled; the data s
 from __future__ import annotations
 
 import math
+import textwrap
 
 import matplotlib
 
@@ -118,7 +119,9 @@ def snapshot_strip(frames: list[Frame]) -> Figure:
         axes.set_axis_off()
         if k < len(frames):
             axes.imshow(frames[k].rgb)
-            axes.set_title(f"{frames[k].label[:40]}\n{frames[k].time_s:.2f} s", fontsize=8)
+            # an outcome label holds its reason: wrapped, not cut mid-word
+            label = "\n".join(textwrap.wrap(frames[k].label, 40, max_lines=2, placeholder=" ..."))
+            axes.set_title(f"{label}\n{frames[k].time_s:.2f} s", fontsize=8)
     return figure
 
 
