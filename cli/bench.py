@@ -217,26 +217,23 @@ def tradeoff(description, out_dir, task_scenario, task_trials, finger):
     from softsim.bench.figures import tradeoff_figure
     from softsim.bench.outputs import format_table, save_figure, write_csv
     from softsim.bench.rig import finger_model
-    from softsim.bench.tradeoff import run_tradeoff
+    from softsim.bench.tradeoff import run_tradeoff, task_tradeoff
+    from softsim.task.scenario import load_scenario
 
     finger_model(description)
     if task_trials < 1:
         raise SoftsimError("must be >= 1", field_path="--task-trials")
     if not finger and task_scenario is None:
         raise SoftsimError("--no-finger leaves nothing to run: give --task SCENARIO.yaml", field_path="--no-finger")
-    if task_scenario is not None:  # a bad scenario fails now, not after the finger trade-off
-        from softsim.task.scenario import load_scenario
-
-        load_scenario(task_scenario)
+    # loaded before the finger trade-off, so a bad scenario fails now, not half an hour later
+    task = load_scenario(task_scenario) if task_scenario is not None else None
     if finger:
         rows = [r.as_dict() for r in run_tradeoff(description)]
         write_csv(out_dir / "tradeoff.csv", rows)
         save_figure(tradeoff_figure(rows), out_dir / "tradeoff.png")
         click.echo(format_table(rows, list(rows[0])))
-    if task_scenario is not None:
-        from softsim.bench.tradeoff import task_tradeoff
-
-        task_rows = [r.as_dict() for r in task_tradeoff(task_scenario, task_trials)]
+    if task is not None:
+        task_rows = [r.as_dict() for r in task_tradeoff(task, task_trials)]
         write_csv(out_dir / "tradeoff_task.csv", task_rows)
         click.echo(format_table(task_rows, list(task_rows[0])))
 

@@ -91,9 +91,10 @@ def test_task_tradeoff_row_says_outcomes_accuracy_and_cost():
     """One setting of the task trade-off on the quick scenario: the row names the setting, counts
     the outcomes, and gives the successes' median slip and place error and the real-time factor."""
     from softsim.bench.tradeoff import TaskSetting, task_tradeoff
+    from softsim.task.scenario import load_scenario
 
     setting = TaskSetting("scaled", 1 / 200, 1, 5, friction_anchor=False)
-    (row,) = task_tradeoff(ROOT / "scenarios" / "quick.yaml", 1, settings=[setting])
+    (row,) = task_tradeoff(load_scenario(ROOT / "scenarios" / "quick.yaml"), 1, settings=[setting])
     assert (row.integrator, row.dt_s, row.substeps, row.solver_iterations, row.friction_anchor, row.trials) == (
         "scaled", 1 / 200, 1, 5, False, 5)
     assert f"success {row.successes}" in row.outcomes and row.successes >= 1

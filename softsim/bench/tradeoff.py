@@ -26,7 +26,7 @@ from softsim.bench.rig import FingerOverrides, finger_model
 from softsim.physics.guard import Diverged
 from softsim.physics.solver import SolverSettings
 from softsim.task.batch import run_batch
-from softsim.task.scenario import load_scenario
+from softsim.task.scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -180,15 +180,14 @@ class TaskRow:
         return asdict(self)
 
 
-def task_tradeoff(scenario_path: Path, trials_per_object: int = 1,
+def task_tradeoff(base: Scenario, trials_per_object: int = 1,
                   settings=TASK_SETTINGS) -> list[TaskRow]:
-    """Run a scenario with each setting (one worker): what the task itself says.
+    """Run a loaded scenario with each setting (one worker): what the task itself says.
 
     The finger-level front above does not see friction; this does: a scheme that cannot hold
     a grasp shows up as ``missed`` or ``dropped`` here, whatever its free-motion accuracy, and
     a contact solve cut short shows in the slip and the place error before it drops anything.
     """
-    base = load_scenario(scenario_path)
     rows = []
     for setting in settings:
         robot = base.robot.model_copy(update=asdict(setting))

@@ -317,15 +317,15 @@ class SoftJointSolver:
         n = len(q)
         y0 = np.append(np.concatenate([q, v]), 1.0)
         g1, mass, bias = self._generator(full_q, full_v, y0[:-1], rest)
-        scale = _balancing_scale(g1)  # the stage generators differ little: one balancing serves all
-        y2 = _expm_balanced(0.5 * h * g1, scale) @ y0
+        ratio = _balancing_ratio(g1)  # the stage generators differ little: one balancing serves all
+        y2 = _expm_balanced(0.5 * h * g1, ratio) @ y0
         g2 = self._generator(full_q, full_v, y2[:-1], rest)[0]
-        y3 = _expm_balanced(0.5 * h * g2, scale) @ y0
+        y3 = _expm_balanced(0.5 * h * g2, ratio) @ y0
         g3 = self._generator(full_q, full_v, y3[:-1], rest)[0]
-        y4 = _expm_balanced(0.5 * h * (2.0 * g3 - g1), scale) @ y2
+        y4 = _expm_balanced(0.5 * h * (2.0 * g3 - g1), ratio) @ y2
         g4 = self._generator(full_q, full_v, y4[:-1], rest)[0]
-        first = _expm_balanced(h * (g1 / 4 + g2 / 6 + g3 / 6 - g4 / 12), scale)
-        second = _expm_balanced(h * (-g1 / 12 + g2 / 6 + g3 / 6 + g4 / 4), scale)
+        first = _expm_balanced(h * (g1 / 4 + g2 / 6 + g3 / 6 - g4 / 12), ratio)
+        second = _expm_balanced(h * (-g1 / 12 + g2 / 6 + g3 / 6 + g4 / 4), ratio)
         y1 = second @ (first @ y0)
         return y1[:n], y1[n:2 * n], mass, bias
 
@@ -638,22 +638,22 @@ def _apply_force(physics_client: int, body: int, ext: ExternalForce) -> None:
                          physicsClientId=physics_client)
 
 
-def _balancing_scale(matrix: np.ndarray) -> np.ndarray:
-    """The diagonal scaling d (powers of two) under which diag(d)^-1 matrix diag(d) is balanced
-    (scipy's matrix_balance): a stiff chain's generator mixes rad/s and rad/s^2 entries many
-    orders of magnitude apart, where plain scaling and squaring loses its accuracy. It does not
-    change when the matrix is multiplied by a number. scipy.linalg is imported here and in
-    :func:`_expm_balanced`, by rk4 alone: it is a third of the import time of a trial worker
-    that never runs rk4."""
+def _balancing_ratio(matrix: np.ndarray) -> np.ndarray:
+    """d_i / d_j for the diagonal scaling d (powers of two) under which diag(d)^-1 matrix diag(d)
+    is balanced (scipy's matrix_balance): a stiff chain's generator mixes rad/s and rad/s^2
+    entries many orders of magnitude apart, where plain scaling and squaring loses its accuracy.
+    It does not change when the matrix is multiplied by a number. scipy.linalg is imported here
+    and in :func:`_expm_balanced`, by rk4 alone: it is a third of the import time of a trial
+    worker that never runs rk4."""
     from scipy.linalg import matrix_balance
 
-    return matrix_balance(matrix, permute=False, separate=True)[1][0]
+    scale = matrix_balance(matrix, permute=False, separate=True)[1][0]
+    return scale[:, None] / scale[None, :]
 
 
-def _expm_balanced(matrix: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """exp(matrix), computed on diag(scale)^-1 matrix diag(scale) (exact for any scale; accurate
-    for one that balances it, :func:`_balancing_scale`)."""
+def _expm_balanced(matrix: np.ndarray, ratio: np.ndarray) -> np.ndarray:
+    """exp(matrix), computed on the matrix scaled by ``ratio`` (exact for any diagonal scaling;
+    accurate for one that balances it, :func:`_balancing_ratio`)."""
     from scipy.linalg import expm
 
-    ratio = scale[:, None] / scale[None, :]
     return expm(matrix / ratio) * ratio
