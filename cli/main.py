@@ -17,6 +17,9 @@ import click
 
 from softsim import __version__
 from softsim.errors import SoftsimError
+from softsim.task.workers import one_blas_thread
+
+one_blas_thread()  # before any command imports numpy
 
 COMMANDS = {
     "compile": "softsim.cli.describe:compile_command",

@@ -70,9 +70,9 @@ def grid() -> list[Cell]:
 
 # The stiffest, finest, lightest, undamped finger: highest mode near 1.3e7 rad/s.
 CORNER = Cell(youngs_modulus_pa=1e8, segments=50, damping_ratio=0.0, density_kg_m3=10.0)
-# rk4 cells needing more substeps per step than this are reported, not run (the corner needs
-# 2612: hours of wall time).
-MAX_RK4_SUBSTEPS = 1000
+# rk4 cells needing more substeps per step than this are reported, not run; by default the
+# solver's own budget, so every cell runs (the corner needs 2612; it takes under a minute).
+MAX_RK4_SUBSTEPS = SolverSettings.rk4_max_substeps
 
 
 @dataclass(frozen=True)
@@ -134,6 +134,8 @@ def run_cell(description: Path, integrator: str, cell: Cell, duration_s: float =
                 verdict, reason = "inaccurate", f"mean tip angle {error_deg:.2f} deg from rest"
     except Diverged as diverged:
         verdict, reason = "diverged", str(diverged)
+        if integrator == "rk4":
+            substeps = solver.rk4_substeps  # where its step doubling stood when it stopped
     except _NotRun as not_run:
         verdict, reason = "not run", str(not_run)
     return CellResult(integrator=integrator, **asdict(cell), explicit_spectral_radius=radius,

@@ -47,9 +47,7 @@ def check(q, v, energy_j: float, limits: GuardLimits, names, time_s: float) -> N
     top_speed = float(np.abs(v).max())
     if top_speed <= limits.max_speed and energy_j <= limits.max_energy_j:
         return
-    bad = ~(np.isfinite(q) & np.isfinite(v))
-    if bad.any():
-        raise Diverged("non-finite joint state (NaN or inf)", time_s, names[int(np.argmax(bad))])
+    check_finite(q, v, names, time_s)
     worst = int(np.argmax(np.abs(v)))
     if top_speed > limits.max_speed:
         raise Diverged(
@@ -61,3 +59,10 @@ def check(q, v, energy_j: float, limits: GuardLimits, names, time_s: float) -> N
         time_s,
         names[worst],
     )
+
+
+def check_finite(q, v, names, time_s: float) -> None:
+    """Raise Diverged if the soft-joint state ``q``, ``v`` holds a NaN or an inf."""
+    bad = ~(np.isfinite(q) & np.isfinite(v))
+    if bad.any():
+        raise Diverged("non-finite joint state (NaN or inf)", time_s, names[int(np.argmax(bad))])

@@ -50,7 +50,7 @@ import pybullet as p
 
 from softsim.errors import SoftsimError
 from softsim.physics.actuation import ChannelBank
-from softsim.physics.guard import Diverged, GuardLimits, check
+from softsim.physics.guard import Diverged, GuardLimits, check, check_finite
 from softsim.physics.soft_joints import SoftJointTable, movable_joints
 
 INTEGRATORS = ("scaled", "implicit", "rk4", "euler", "rigid")
@@ -258,44 +258,70 @@ class SoftJointSolver:
     # --- rk4 -----------------------------------------------------------------------------------
 
     def _rk4_handover(self, rest):
-        """Integrate the fingers over one step; the torque landing pybullet there, and the state."""
+        """Integrate the fingers over one step; the torque landing pybullet there, and the state.
+
+        With step doubling on, a step whose substeps blow up (to NaN or inf) is taken again with
+        more, as is every ``RK4_CHECK_STEPS``-th step; with the substeps fixed
+        (``rk4_tolerance_rad`` inf) a blow-up is the guard's divergence. A finite state past the
+        guard's bounds is the guard's, after the step: a stiff undamped finger's true motion can
+        pass its speed bound, and no substep count would change that."""
         full_q, full_v = self._full_state()
-        q, v, mass0, bias0 = self._rk4_integrate(full_q, full_v, rest, self.rk4_substeps)
-        if self._rk4_steps % RK4_CHECK_STEPS == 0 and math.isfinite(self.settings.rk4_tolerance_rad):
-            q, v = self._rk4_adapt_substeps(full_q, full_v, rest, (q, v))
+        if not math.isfinite(self.settings.rk4_tolerance_rad):
+            step = self._rk4_integrate(full_q, full_v, rest, self.rk4_substeps)
+        else:
+            step = self._rk4_try(full_q, full_v, rest, self.rk4_substeps)
+            if isinstance(step, Diverged) or self._rk4_steps % RK4_CHECK_STEPS == 0:
+                step = self._rk4_adapt_substeps(full_q, full_v, rest, step)
         self._rk4_steps += 1
+        q, v, mass0, bias0 = step
         dt = self.settings.dt_s
         torque = mass0 @ (q - self.q - dt * self.v) / dt**2 + bias0
         return torque, (q, v)
 
     def _rk4_integrate(self, full_q, full_v, rest, substeps: int):
-        """The present state advanced by one step in ``substeps`` substeps; M and bias at its start."""
+        """The present state advanced by one step in ``substeps`` substeps, and M and bias at
+        its start; raises Diverged at the first substep that blows up to NaN or inf."""
         h = self.settings.dt_s / substeps
-        q, v = self.q.copy(), self.v.copy()
-        for sub in range(substeps):
-            q, v, mass, bias = self._exponential_rk4_substep(full_q, full_v, q, v, rest, h)
-            if sub == 0:
-                mass0, bias0 = mass, bias
+        q, v = self.q, self.v
+        with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is caught just below
+            for sub in range(substeps):
+                q, v, mass, bias = self._exponential_rk4_substep(full_q, full_v, q, v, rest, h)
+                if sub == 0:
+                    mass0, bias0 = mass, bias
+                check_finite(q, v, self.table.names, self.time_s + (sub + 1) * h)
         return q, v, mass0, bias0
+
+    def _rk4_try(self, full_q, full_v, rest, substeps: int):
+        """:meth:`_rk4_integrate`, or the Diverged of the substep that blew up."""
+        try:
+            return self._rk4_integrate(full_q, full_v, rest, substeps)
+        except Diverged as blown_up:
+            return blown_up
 
     def _rk4_adapt_substeps(self, full_q, full_v, rest, coarse):
         """Step doubling: the step taken again with twice the substeps estimates the local error
-        of the coarse one. The substeps double while it is past the tolerance, and halve (not
-        below the count the modes need) while half of them would hold it (fourth order: half
-        the substeps, 16x the error, and a margin of 2). Returns the finer state."""
+        of the coarse one (infinite if either blew up). The substeps double while it is past the
+        tolerance, and halve (not below the count the modes need) while half of them would hold
+        it (fourth order: half the substeps, 16x the error, and a margin of 2). Returns the
+        finer step."""
         tolerance = self.settings.rk4_tolerance_rad
         least = self._rk4_least_substeps
         while True:
-            fine = self._rk4_integrate(full_q, full_v, rest, 2 * self.rk4_substeps)[:2]
-            error = np.maximum(np.abs(coarse[0] - fine[0]), self.settings.dt_s * np.abs(coarse[1] - fine[1]))
+            fine = self._rk4_try(full_q, full_v, rest, 2 * self.rk4_substeps)
+            blown_up = next((s for s in (fine, coarse) if isinstance(s, Diverged)), None)
+            if blown_up is not None:
+                error = np.full(len(self.q), np.inf)
+            else:
+                error = np.maximum(np.abs(coarse[0] - fine[0]), self.settings.dt_s * np.abs(coarse[1] - fine[1]))
             if error.max() <= tolerance:
                 break
             if 2 * self.rk4_substeps > self.settings.rk4_max_substeps:
+                what = (f"local error {error.max():.2g} rad past the tolerance {tolerance:g}"
+                        if blown_up is None else f"step blew up ({blown_up.reason})")
+                joint = self.table.names[int(np.argmax(error))] if blown_up is None else blown_up.joint
                 raise Diverged(
-                    f"rk4 local error {error.max():.2g} rad past the tolerance {tolerance:g} at "
-                    f"{self.rk4_substeps} substeps per step; twice that is past the most allowed "
-                    f"({self.settings.rk4_max_substeps})",
-                    self.time_s, self.table.names[int(np.argmax(error))])
+                    f"rk4 {what} at {self.rk4_substeps} substeps per step; twice that is past the "
+                    f"most allowed ({self.settings.rk4_max_substeps})", self.time_s, joint)
             self.rk4_substeps *= 2
             least = self.rk4_substeps  # just found too few: no halving back in this step
             coarse = fine
@@ -317,16 +343,15 @@ class SoftJointSolver:
         n = len(q)
         y0 = np.append(np.concatenate([q, v]), 1.0)
         g1, mass, bias = self._generator(full_q, full_v, y0[:-1], rest)
-        ratio = _balancing_ratio(g1)  # the stage generators differ little: one balancing serves all
-        y2 = _expm_balanced(0.5 * h * g1, ratio) @ y0
+        scale = _balancing_scale(g1)  # the stage generators differ little: one balancing serves all
+        y2 = _expm_action(0.5 * h * g1, scale, y0)
         g2 = self._generator(full_q, full_v, y2[:-1], rest)[0]
-        y3 = _expm_balanced(0.5 * h * g2, ratio) @ y0
+        y3 = _expm_action(0.5 * h * g2, scale, y0)
         g3 = self._generator(full_q, full_v, y3[:-1], rest)[0]
-        y4 = _expm_balanced(0.5 * h * (2.0 * g3 - g1), ratio) @ y2
+        y4 = _expm_action(0.5 * h * (2.0 * g3 - g1), scale, y2)
         g4 = self._generator(full_q, full_v, y4[:-1], rest)[0]
-        first = _expm_balanced(h * (g1 / 4 + g2 / 6 + g3 / 6 - g4 / 12), ratio)
-        second = _expm_balanced(h * (-g1 / 12 + g2 / 6 + g3 / 6 + g4 / 4), ratio)
-        y1 = second @ (first @ y0)
+        y1 = _expm_action(h * (g1 / 4 + g2 / 6 + g3 / 6 - g4 / 12), scale, y0)
+        y1 = _expm_action(h * (-g1 / 12 + g2 / 6 + g3 / 6 + g4 / 4), scale, y1)
         return y1[:n], y1[n:2 * n], mass, bias
 
     def _generator(self, full_q, full_v, y, rest):
@@ -638,22 +663,32 @@ def _apply_force(physics_client: int, body: int, ext: ExternalForce) -> None:
                          physicsClientId=physics_client)
 
 
-def _balancing_ratio(matrix: np.ndarray) -> np.ndarray:
-    """d_i / d_j for the diagonal scaling d (powers of two) under which diag(d)^-1 matrix diag(d)
-    is balanced (scipy's matrix_balance): a stiff chain's generator mixes rad/s and rad/s^2
-    entries many orders of magnitude apart, where plain scaling and squaring loses its accuracy.
-    It does not change when the matrix is multiplied by a number. scipy.linalg is imported here
-    and in :func:`_expm_balanced`, by rk4 alone: it is a third of the import time of a trial
-    worker that never runs rk4."""
+def _balancing_scale(matrix: np.ndarray) -> np.ndarray:
+    """The diagonal scaling d (powers of two) under which diag(d)^-1 matrix diag(d) is balanced
+    (scipy's matrix_balance): a stiff chain's generator mixes rad/s and rad/s^2 entries many
+    orders of magnitude apart, where plain scaling and squaring loses its accuracy. It does not
+    change when the matrix is multiplied by a number. scipy is imported here and in
+    :func:`_expm_action`, by rk4 alone: it is a third of the import time of a trial worker that
+    never runs rk4."""
     from scipy.linalg import matrix_balance
 
-    scale = matrix_balance(matrix, permute=False, separate=True)[1][0]
-    return scale[:, None] / scale[None, :]
+    return matrix_balance(matrix, permute=False, separate=True)[1][0]
 
 
-def _expm_balanced(matrix: np.ndarray, ratio: np.ndarray) -> np.ndarray:
-    """exp(matrix), computed on the matrix scaled by ``ratio`` (exact for any diagonal scaling;
-    accurate for one that balances it, :func:`_balancing_ratio`)."""
+def _expm_action(matrix: np.ndarray, scale: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """exp(matrix) @ vector, computed on the matrix balanced by ``scale`` (exact for any
+    diagonal scaling, accurate for one that balances it: :func:`_balancing_scale`).
+
+    A large chain taking short substeps (an undamped fine finger: a balanced norm of a few)
+    gets the action alone, by truncated Taylor series (scipy's ``expm_multiply``, a few dozen
+    products with the vector); otherwise the dense exponential is cheaper. Measured, one BLAS
+    thread: 101 states at norm 4, 0.70 ms dense against 0.20 ms; 61 states, equal up to norm 8;
+    21 states, dense always (0.03 against 0.14 ms)."""
     from scipy.linalg import expm
+    from scipy.sparse.linalg import expm_multiply
 
-    return expm(matrix / ratio) * ratio
+    balanced = matrix * (scale[None, :] / scale[:, None])
+    unscaled = vector / scale
+    if np.abs(balanced).sum(axis=0).max() <= (len(vector) - 40) / 2:
+        return scale * expm_multiply(balanced, unscaled)
+    return scale * (expm(balanced) @ unscaled)

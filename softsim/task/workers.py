@@ -28,13 +28,23 @@ from softsim.errors import SoftsimError
 WORKER_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
+def one_blas_thread() -> None:
+    """One BLAS thread for this process (if numpy is not loaded yet) and the processes it
+    spawns, unless the user set a count. softsim's matrices are small, and on a 2-core machine
+    whose other core runs a second worker, BLAS threads only wait for each other. Measured:
+    scipy's exponential of a 101 x 101 matrix (the size of rk4's 50-segment finger), 15.9 ms
+    with two threads against 0.75 ms with one; the stability grid's 50-segment rk4 cell, 18.3
+    s against 1.6 s."""
+    for name in WORKER_THREAD_ENV:
+        os.environ.setdefault(name, "1")
+
+
 @contextlib.contextmanager
 def single_threaded_workers() -> Iterator[None]:
     """While open, processes spawned from here start with one BLAS thread (unless the user set
-    a count); the environment is restored afterwards."""
+    a count, :func:`one_blas_thread`); the environment is restored afterwards."""
     saved = {name: os.environ.get(name) for name in WORKER_THREAD_ENV}
-    for name in WORKER_THREAD_ENV:
-        os.environ.setdefault(name, "1")
+    one_blas_thread()
     try:
         yield
     finally:

@@ -279,3 +279,57 @@ def test_rk4_past_its_substep_budget_is_reported_diverged_with_the_reason():
 def test_rk4_tolerance_must_be_positive():
     with pytest.raises(SoftsimError, match="must be > 0 rad"):
         SolverSettings(integrator="rk4", rk4_tolerance_rad=0.0)
+
+
+def _stiff_light_undamped_finger_rig(settings: SolverSettings) -> FingerRig:
+    """E = 1e7 Pa, density 10 kg/m^3, undamped: rk4's modes ask for 141 substeps per step."""
+    from softsim.bench.stability import Cell, cell_model
+
+    cell = Cell(youngs_modulus_pa=1e7, damping_ratio=0.0, density_kg_m3=10.0)
+    return FingerRig(cell_model(DESCRIPTION, cell), settings)
+
+
+def test_rk4_blowing_up_inside_a_step_is_reported_diverged_not_a_crash():
+    """Held to 10 substeps, the step blows up to inf within its substeps; that is a divergence
+    with its time and joint (it was a ValueError from the next substep's matrix balancing)."""
+    with _stiff_light_undamped_finger_rig(SolverSettings(integrator="rk4", rk4_tolerance_rad=math.inf)) as rig:
+        rig.solver.rk4_substeps = 10
+        rig.solver.channels.set_pressure([float(rig.solver.channels.max_pressure_pa[0])])
+        with pytest.raises(Diverged, match=r"non-finite joint state .* at t=0\.00[0-3]"):
+            rig.solver.step()
+
+
+def test_rk4_step_doubling_takes_over_a_step_that_blew_up():
+    """With step doubling on, the blown-up step is an infinite error estimate: the substeps
+    double until the budget, and the report says so."""
+    settings = SolverSettings(integrator="rk4", rk4_max_substeps=64)
+    with _stiff_light_undamped_finger_rig(settings) as rig:
+        rig.solver.rk4_substeps = 10
+        rig.solver.channels.set_pressure([float(rig.solver.channels.max_pressure_pa[0])])
+        with pytest.raises(Diverged, match=r"rk4 step blew up \(non-finite .*\) at 40 substeps per step; "
+                                           r"twice that is past the most allowed \(64\)"):
+            rig.solver.step()
+
+
+@pytest.mark.parametrize("segments, damping_ratio", [(50, 0.0), (10, 0.1)])
+def test_rk4_exponential_action_equals_the_dense_exponential(segments, damping_ratio):
+    """rk4 applies each exponential to its vector alone on a large chain taking short
+    substeps, and forms the dense exponential otherwise; both equal scipy's expm of the
+    unbalanced generator at a substep the modes ask for."""
+    from scipy.linalg import expm
+
+    from softsim.bench.stability import Cell, cell_model
+    from softsim.physics.solver import _balancing_scale, _expm_action
+
+    cell = Cell(segments=segments, damping_ratio=damping_ratio)
+    with FingerRig(cell_model(DESCRIPTION, cell), SolverSettings(integrator="rk4")) as rig:
+        solver = rig.solver
+        full_q, full_v = solver._full_state()
+        y = np.append(np.concatenate([solver.q, solver.v]), 1.0)
+        generator = solver._generator(full_q, full_v, y[:-1], solver.channels.rest_angles() + 0.3)[0]
+        h = solver.settings.dt_s / solver.rk4_substeps
+    y = np.random.default_rng(0).normal(size=len(y))
+    y[-1] = 1.0
+    expected = expm(h * generator) @ y
+    got = _expm_action(h * generator, _balancing_scale(generator), y)
+    assert np.abs(got - expected).max() <= 1e-9 * np.abs(expected).max()
