@@ -18,6 +18,7 @@ from __future__ import annotations
 import datetime
 import io
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -239,11 +240,16 @@ def load_model(model_cls: type[ModelT], path: str | Path) -> ModelT:
 
 def _first_error(error: ValidationError, document: SourceDocument) -> SoftsimError:
     """Turn pydantic's first error entry into a located SoftsimError in plain words."""
-    entry = error.errors(include_url=False)[0]
+    entries = error.errors(include_url=False)
+    entry = entries[0]
     kind = entry["type"]
     path = _data_path(entry["loc"], document.data, missing=kind == "missing")
     message = _plain_message(entry)
     field_path = format_field_path(path) or ROOT_FIELD
+    if kind == "missing" and isinstance(entry["loc"][-1], int):  # a fixed-length list cut short
+        given = len(_value_at(document.data, path))
+        absent = sum(1 for e in entries if e["type"] == "missing" and e["loc"][:-1] == entry["loc"][:-1])
+        return SoftsimError(f"must have {given + absent} items (got {given})", document.locate(path), field_path)
     if kind == "missing":
         return SoftsimError(message, document.locate(path[:-1]), field_path)
     if kind == "extra_forbidden":
@@ -266,6 +272,13 @@ def _data_path(loc: Sequence[str | int], data: Any, *, missing: bool) -> FieldPa
         elif last and missing and isinstance(part, str):
             path.append(part)
     return tuple(path)
+
+
+def _value_at(data: Any, path: FieldPath) -> Any:
+    """The part of the loaded data at ``path``."""
+    for part in path:
+        data = data[part]
+    return data
 
 
 def _plain_message(entry: dict[str, Any]) -> str:
@@ -298,8 +311,15 @@ def _plain_message(entry: dict[str, Any]) -> str:
         return f"must be a list (got {_type_name(value)})"
     if kind in ("dict_type", "model_type", "model_attributes_type"):
         return f"must be a mapping of fields (got {_type_name(value)})"
-    if kind in ("too_short", "too_long"):
-        return entry["msg"].replace("List", "list").replace("Tuple", "list")
+    if kind == "too_short":
+        return f"must have at least {ctx.get('min_length')} items (got {ctx.get('actual_length')})"
+    if kind == "too_long":
+        return f"must have at most {ctx.get('max_length')} items (got {ctx.get('actual_length')})"
+    if kind == "string_pattern_mismatch":
+        allowed = re.fullmatch(r"\^\[(.*)\][+*]\$", str(ctx.get("pattern")))
+        if allowed:
+            return f"must use only the characters {allowed.group(1)} (got {value!r})"
+        return f"must match the pattern {ctx.get('pattern')} (got {value!r})"
     if kind == "finite_number":
         return "must be a finite number"
     if kind == "union_tag_invalid":

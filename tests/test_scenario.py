@@ -51,6 +51,11 @@ BAD = {
                             "world.conveyor.belt_speed_m_s", "belt speed must be >= 0"),
     "zero trials": ("trials_per_object: 1", "trials_per_object: 0", "trials_per_object", "at least 1 trial"),
     "unknown field": ("seed: 7", "seed: 7\nsede: 8", "sede", "unknown field"),
+    "short vector": ("grasp_offset_m: [-0.021, 0.0]", "grasp_offset_m: [-0.021]",
+                     "objects[1].grasp_offset_m", "must have 2 items (got 1)"),
+    "bad name": ("name: quick", 'name: "a/b"', "name", "must use only the characters A-Za-z0-9_.- (got 'a/b')"),
+    "long vector": ("grasp_offset_m: [-0.021, 0.0]", "grasp_offset_m: [-0.021, 0.0, 1.0]",
+                    "objects[1].grasp_offset_m", "must have at most 2 items (got 3)"),
 }
 
 
