@@ -27,8 +27,11 @@ how they are integrated. Integrators (``SolverSettings.integrator``):
   On top, step doubling every ``RK4_CHECK_STEPS`` steps holds the local error to
   ``rk4_tolerance_rad``, raising or lowering the substeps as the motion asks.
   pybullet is handed a torque that lands it on the RK4 position, and the RK4 state is then
-  written back. Accurate in free motion (true frequency, fourth order); in contact the
-  hand-over is fragile (DESIGN.md section 2), the guard reports it.
+  written back. Accurate in free motion (true frequency, fourth order). That hand-over is
+  fragile in contact (DESIGN.md section 2), so a finger that touches something takes the
+  ``scaled`` scheme (its inertia and damping, pybullet's contact carrying the true elastic
+  force) until it touches nothing again: rk4 in free motion, scaled in contact, finger by
+  finger.
 - ``euler``: explicit spring torques at the true inertia, the SoMo-style baseline; diverges
   wherever ``w_max dt`` is past 2, and the guard says so.
 - ``rigid``: no compliance, the baseline a rigid gripper of the same geometry gives: every
@@ -109,6 +112,17 @@ class ExternalForce:
     force_n: tuple[float, float, float]
 
 
+@dataclass(frozen=True)
+class _Rk4Chain:
+    """The soft DOFs rk4 integrates in a step (the fingers touching nothing) and their springs."""
+
+    dofs: np.ndarray  # indices into the table's soft DOFs
+    columns: np.ndarray  # the same DOFs among the body's movable joints
+    names: list[str]
+    stiffness: np.ndarray
+    damping: np.ndarray
+
+
 class SoftJointSolver:
     """Advances one pybullet body whose soft joints are listed in ``table``."""
 
@@ -127,6 +141,8 @@ class SoftJointSolver:
         self._movable = movable_joints(physics_client, table.body)
         self._soft_columns = np.array([self._movable.index(j) for j in self._joints])
         _prepare_body(physics_client, table)
+        self._loaded_inertia = {link: p.getDynamicsInfo(self._body, link, physicsClientId=physics_client)[2]
+                                for link, _ in self._soft_links()}
         # pybullet's own step: the whole step for rk4, a substep for the explicit schemes.
         self.physics_dt_s = settings.dt_s / (1 if settings.integrator == "rk4" else settings.substeps)
         p.setPhysicsEngineParameter(fixedTimeStep=self.physics_dt_s, physicsClientId=physics_client)
@@ -134,18 +150,24 @@ class SoftJointSolver:
         mass = self._soft_mass_matrix()
         self.inertia_scale = np.ones(len(table.fingers))
         self.damping = np.diag(table.damping)  # N m s/rad, a matrix: scaled adds a mass part
+        if settings.integrator in ("scaled", "rk4"):
+            self._rotational = self._rotational_inertia_matrix()
+            scale, damping, scaled_mass = self._scaled_inertia_and_damping(mass)
         if settings.integrator == "scaled":
-            rotational = self._rotational_inertia_matrix()
-            self._scale_inertia(mass, rotational)
-            scaled_mass = mass + rotational * self._dof_scale_outer()
-            self._restore_first_mode_damping(mass, scaled_mass)
-            mass = scaled_mass
+            self.inertia_scale, self.damping, mass = scale, damping, scaled_mass
+            for finger in range(len(table.fingers)):
+                self._set_finger_inertia(finger, scale[finger])
+        if settings.integrator == "rk4":  # the scaled scheme is its contact mode, finger by finger
+            self._contact_inertia_scale, self._contact_damping = scale, damping
+        self._in_contact = np.zeros(len(table.fingers), dtype=bool)
         self._inertia_diag = np.diag(mass).copy()
         self.first_frequency_hz = _first_frequencies_hz(mass, table)
         self.rk4_substeps = (
             max(settings.substeps, self._rk4_substeps_needed(mass)) if settings.integrator == "rk4" else 1
         )
         self._rk4_least_substeps = self.rk4_substeps
+        self._rk4_chains: dict[bytes, _Rk4Chain] = {}  # by the DOFs integrated (the free fingers)
+        self._rk4_chain = self._rk4_chain_of(np.arange(len(self._joints)))
         self._rk4_steps = 0
         self._rigid_torque_cap = self._rigid_torque_caps()
         energy_bound = settings.guard.max_energy_j
@@ -181,13 +203,22 @@ class SoftJointSolver:
         soft-joint torques (or servo targets) are set from the present state (``implicit``:
         from its contact-aware solve, external forces included); (3) external forces are
         applied (explicit schemes); (4) pybullet steps; (5) the state is read and checked.
-        For ``rk4`` the solver integrates the whole step itself (its substeps are internal):
-        (1) pressures; (2) exponential RK4 to the end of the step; (3) the torque landing pybullet
-        there is set; (4) pybullet steps once; (5) the RK4 state is written back, read, checked.
+        For ``rk4`` the solver integrates the free fingers over the whole step itself (its
+        substeps are internal): (1) pressures; (2) exponential RK4 to the end of the step for
+        every finger that touched nothing in the last step, the torque landing pybullet there
+        set for them, and the ``scaled`` scheme's spring torque for the others; (3) pybullet
+        steps once; (4) the RK4 state is written back for the fingers still touching nothing,
+        a finger that touches something (or stops touching) switches scheme, and the state is
+        read and checked.
         """
         if self.settings.integrator == "rk4":
             self.channels.advance(self.physics_dt_s)
-            torque, target = self._rk4_handover(self.channels.rest_angles())
+            rest = self.channels.rest_angles()
+            torque = -self.stiffness * (self.q - rest) - self._contact_damping @ self.v
+            free = np.flatnonzero(~self._in_contact[self.table.finger_of])
+            target = None
+            if len(free):
+                torque[free], target = self._rk4_handover(rest, free)
             self._set_torque(torque)
             p.stepSimulation(physicsClientId=self.client)
             self._finish_step(target)
@@ -218,20 +249,10 @@ class SoftJointSolver:
         )
 
     def _finish_step(self, target) -> None:
-        """Write back an integrator's own state, advance the clock, read and check the state.
-
-        The RK4 state is written back only for fingers that touch nothing: where pybullet's
-        contact acted on a finger, the step it took (contact included) stands, since the RK4
-        state never saw the contact (a hand-over DESIGN.md shows to be fragile; the guard watches).
-        """
-        if target is not None:
-            free = self._fingers_free_of_contact()[self.table.finger_of]
-            if free.any():
-                joints = [j for j, keep in zip(self._joints, free) if keep]
-                p.resetJointStatesMultiDof(
-                    self._body, joints, targetValues=[[x] for x in target[0][free]],
-                    targetVelocities=[[x] for x in target[1][free]], physicsClientId=self.client,
-                )
+        """Write back rk4's own state and switch its fingers' schemes, advance the clock, read
+        and check the state. ``target``: rk4's (DOFs, q, v) of the fingers it integrated."""
+        if self.settings.integrator == "rk4":
+            self._rk4_finish(target)
         self.time_s += self.physics_dt_s
         self.sync()
         check(self.q, self.v, self.energy_j(), self._guard_limits, self.table.names, self.time_s)
@@ -247,24 +268,26 @@ class SoftJointSolver:
         root_cap = self.stiffness * np.abs(full_bend)
         return np.where(self.table.segment == 0, root_cap, 100.0 * root_cap).tolist()
 
-    def _fingers_free_of_contact(self) -> np.ndarray:
-        """For each finger, whether none of its soft links is in contact after the last step."""
+    def _fingers_in_contact(self) -> np.ndarray:
+        """For each finger, whether any of its soft links is in contact after the last step."""
         touching = {c[3] for c in p.getContactPoints(bodyA=self._body, physicsClientId=self.client)}
         in_contact = np.zeros(len(self.table.fingers), dtype=bool)
         for link, finger in self._soft_links():
             in_contact[finger] |= link in touching
-        return ~in_contact
+        return in_contact
 
     # --- rk4 -----------------------------------------------------------------------------------
 
-    def _rk4_handover(self, rest):
-        """Integrate the fingers over one step; the torque landing pybullet there, and the state.
+    def _rk4_handover(self, rest, dofs):
+        """Integrate the soft DOFs ``dofs`` (whole free fingers) over one step; the torque
+        landing pybullet there, and (dofs, q, v) at the end of the step.
 
         With step doubling on, a step whose substeps blow up (to NaN or inf) is taken again with
         more, as is every ``RK4_CHECK_STEPS``-th step; with the substeps fixed
         (``rk4_tolerance_rad`` inf) a blow-up is the guard's divergence. A finite state past the
         guard's bounds is the guard's, after the step: a stiff undamped finger's true motion can
         pass its speed bound, and no substep count would change that."""
+        self._rk4_chain = self._rk4_chain_of(dofs)
         full_q, full_v = self._full_state()
         if not math.isfinite(self.settings.rk4_tolerance_rad):
             step = self._rk4_integrate(full_q, full_v, rest, self.rk4_substeps)
@@ -275,20 +298,67 @@ class SoftJointSolver:
         self._rk4_steps += 1
         q, v, mass0, bias0 = step
         dt = self.settings.dt_s
-        torque = mass0 @ (q - self.q - dt * self.v) / dt**2 + bias0
-        return torque, (q, v)
+        torque = mass0 @ (q - self.q[dofs] - dt * self.v[dofs]) / dt**2 + bias0
+        return torque, (dofs, q, v)
+
+    def _rk4_chain_of(self, dofs: np.ndarray) -> _Rk4Chain:
+        """The chain of soft DOFs ``dofs`` (made once per set of free fingers)."""
+        key = dofs.tobytes()
+        if key not in self._rk4_chains:
+            self._rk4_chains[key] = _Rk4Chain(
+                dofs, self._soft_columns[dofs], [self.table.names[i] for i in dofs],
+                self.stiffness[dofs], self.damping[np.ix_(dofs, dofs)])
+        return self._rk4_chains[key]
+
+    def _rk4_finish(self, target) -> None:
+        """After pybullet's step: the RK4 state is written back for the fingers it integrated
+        that still touch nothing (where pybullet's contact acted, the step it took stands:
+        the RK4 state never saw the contact). A finger that has just touched something takes
+        the ``scaled`` scheme's inertia (its joint momentum kept, so it slows rather than gains
+        energy), one that has come free its true inertia back (its speeds kept)."""
+        touching = self._fingers_in_contact()
+        if target is not None:
+            dofs, q, v = target
+            keep = ~touching[self.table.finger_of[dofs]]
+            if keep.any():
+                p.resetJointStatesMultiDof(
+                    self._body, [self._joints[i] for i in dofs[keep]],
+                    targetValues=[[x] for x in q[keep]], targetVelocities=[[x] for x in v[keep]],
+                    physicsClientId=self.client,
+                )
+        for finger in np.flatnonzero(touching != self._in_contact):
+            self._switch_scheme(int(finger), bool(touching[finger]))
+        self._in_contact = touching
+
+    def _switch_scheme(self, finger: int, to_contact: bool) -> None:
+        """Give a finger the scaled scheme's inertia (``to_contact``) or its true one back."""
+        if not to_contact:
+            self._set_finger_inertia(finger, 1.0)
+            return
+        self.sync()
+        dofs = self.table.finger_dofs(finger)
+        block = np.ix_(dofs, dofs)
+        mass = self._soft_mass_matrix()[block]
+        scale = self._contact_inertia_scale[finger]
+        v = np.linalg.solve(mass + (scale - 1.0) * self._rotational[block], mass @ self.v[dofs])
+        p.resetJointStatesMultiDof(
+            self._body, [self._joints[i] for i in dofs], targetValues=[[x] for x in self.q[dofs]],
+            targetVelocities=[[x] for x in v], physicsClientId=self.client,
+        )
+        self._set_finger_inertia(finger, scale)
 
     def _rk4_integrate(self, full_q, full_v, rest, substeps: int):
         """The present state advanced by one step in ``substeps`` substeps, and M and bias at
         its start; raises Diverged at the first substep that blows up to NaN or inf."""
         h = self.settings.dt_s / substeps
-        q, v = self.q, self.v
+        chain = self._rk4_chain
+        q, v = self.q[chain.dofs], self.v[chain.dofs]
         with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is caught just below
             for sub in range(substeps):
                 q, v, mass, bias = self._exponential_rk4_substep(full_q, full_v, q, v, rest, h)
                 if sub == 0:
                     mass0, bias0 = mass, bias
-                check_finite(q, v, self.table.names, self.time_s + (sub + 1) * h)
+                check_finite(q, v, chain.names, self.time_s + (sub + 1) * h)
         return q, v, mass0, bias0
 
     def _rk4_try(self, full_q, full_v, rest, substeps: int):
@@ -310,7 +380,7 @@ class SoftJointSolver:
             fine = self._rk4_try(full_q, full_v, rest, 2 * self.rk4_substeps)
             blown_up = next((s for s in (fine, coarse) if isinstance(s, Diverged)), None)
             if blown_up is not None:
-                error = np.full(len(self.q), np.inf)
+                error = np.full(len(self._rk4_chain.dofs), np.inf)
             else:
                 error = np.maximum(np.abs(coarse[0] - fine[0]), self.settings.dt_s * np.abs(coarse[1] - fine[1]))
             if error.max() <= tolerance:
@@ -318,7 +388,7 @@ class SoftJointSolver:
             if 2 * self.rk4_substeps > self.settings.rk4_max_substeps:
                 what = (f"local error {error.max():.2g} rad past the tolerance {tolerance:g}"
                         if blown_up is None else f"step blew up ({blown_up.reason})")
-                joint = self.table.names[int(np.argmax(error))] if blown_up is None else blown_up.joint
+                joint = self._rk4_chain.names[int(np.argmax(error))] if blown_up is None else blown_up.joint
                 raise Diverged(
                     f"rk4 {what} at {self.rk4_substeps} substeps per step; twice that is past the "
                     f"most allowed ({self.settings.rk4_max_substeps})", self.time_s, joint)
@@ -355,25 +425,26 @@ class SoftJointSolver:
         return y1[:n], y1[n:2 * n], mass, bias
 
     def _generator(self, full_q, full_v, y, rest):
-        """G with y' = G [y; 1] at the soft-DOF state y = (q, v), the arm held still; M, bias."""
-        n = len(self._joints)
+        """G with y' = G [y; 1] at the state y = (q, v) of the soft DOFs rk4 integrates (whole
+        fingers: the other fingers' motion does not enter theirs), the arm held still; M, bias."""
+        chain = self._rk4_chain
+        n = len(chain.dofs)
         q, v = y[:n], y[n:]
         full_q = full_q.copy()
         full_v = full_v.copy()
-        cols = self._soft_columns
-        full_q[cols] = q
-        full_v[cols] = v
-        mass, bias = self._mass_and_bias(full_q, full_v)
+        full_q[chain.columns] = q
+        full_v[chain.columns] = v
+        mass, bias = self._mass_and_bias(full_q, full_v, chain.columns)
         minv = np.linalg.inv(mass)
         g = np.zeros((2 * n + 1, 2 * n + 1))
-        g[:2 * n, :2 * n] = _chain_rate(minv, self.stiffness, self.damping)
-        g[n:2 * n, 2 * n] = minv @ (self.stiffness * rest + self._external_torque(full_q) - bias)
+        g[:2 * n, :2 * n] = _chain_rate(minv, chain.stiffness, chain.damping)
+        external = self._external_torque(full_q)[chain.dofs]
+        g[n:2 * n, 2 * n] = minv @ (chain.stiffness * rest[chain.dofs] + external - bias)
         return g, mass, bias
 
-    def _mass_and_bias(self, full_q, full_v):
-        """Soft-DOF block of the mass matrix and the soft-DOF bias (gravity, Coriolis) at a
-        configuration, the arm's acceleration taken as zero."""
-        cols = self._soft_columns
+    def _mass_and_bias(self, full_q, full_v, cols):
+        """The mass matrix block and the bias (gravity, Coriolis) of the DOFs at columns
+        ``cols`` at a configuration, the arm's acceleration taken as zero."""
         mass = np.array(
             p.calculateMassMatrix(self._body, full_q.tolist(), physicsClientId=self.client)
         )[np.ix_(cols, cols)]
@@ -391,7 +462,7 @@ class SoftJointSolver:
         """Linearly implicit Euler with contact penalty rows; the torque landing pybullet on it."""
         h = self.physics_dt_s
         full_q, full_v = self._full_state()
-        mass, bias = self._mass_and_bias(full_q, full_v)
+        mass, bias = self._mass_and_bias(full_q, full_v, self._soft_columns)
         q, v = self.q, self.v
         matrix = mass + h * self.damping + h * h * np.diag(self.stiffness)
         rhs = h * (-self.stiffness * (q - rest) - self.damping @ v - bias
@@ -470,26 +541,35 @@ class SoftJointSolver:
 
     # --- scaled --------------------------------------------------------------------------------
 
-    def _scale_inertia(self, mass, rot) -> None:
-        """Choose each finger's inertia factor and its damping, and give pybullet the inertia."""
+    def _scaled_inertia_and_damping(self, mass):
+        """The scaled scheme: each finger's inertia factor, the damping matrix that goes with
+        it, and the scaled mass matrix (N m s/rad, kg m^2)."""
+        scale = np.ones(len(self.table.fingers))
+        damping = np.diag(self.table.damping)
         for f in range(len(self.table.fingers)):
             dofs = self.table.finger_dofs(f)
             block = np.ix_(dofs, dofs)
-            scale, damping = _stable_inertia_scale(
-                mass[block], rot[block], self.stiffness[dofs], self.table.damping[dofs],
+            scale[f], finger_damping = _stable_inertia_scale(
+                mass[block], self._rotational[block], self.stiffness[dofs], self.table.damping[dofs],
                 self.physics_dt_s,
             )
-            self.inertia_scale[f] = scale
-            self.damping[block] = np.diag(damping)
-        for link, f in self._soft_links():
-            inertia = p.getDynamicsInfo(self._body, link, physicsClientId=self.client)[2]
-            p.changeDynamics(
-                self._body, link, localInertiaDiagonal=[x * self.inertia_scale[f] for x in inertia],
-                physicsClientId=self.client,
-            )
+            damping[block] = np.diag(finger_damping)
+        same = self.table.finger_of[:, None] == self.table.finger_of[None, :]
+        excess = scale[self.table.finger_of] - 1.0
+        scaled_mass = mass + self._rotational * np.where(same, excess[:, None], 0.0)
+        self._restore_first_mode_damping(mass, scaled_mass, damping)
+        return scale, damping, scaled_mass
 
-    def _restore_first_mode_damping(self, mass, scaled_mass) -> None:
-        """Give each finger's first mode back the damping ratio it has at its true inertia.
+    def _set_finger_inertia(self, finger: int, scale: float) -> None:
+        """Give pybullet a finger's link inertias times ``scale`` (of the loaded ones)."""
+        for link, f in self._soft_links():
+            if f == finger:
+                p.changeDynamics(self._body, link, localInertiaDiagonal=[x * scale for x in self._loaded_inertia[link]],
+                                 physicsClientId=self.client)
+
+    def _restore_first_mode_damping(self, mass, scaled_mass, damping) -> None:
+        """Give each finger's first mode back the damping ratio it has at its true inertia
+        (adds to ``damping`` in place).
 
         Stiffness-proportional damping damps a mode in proportion to its frequency, so the
         slowed first mode of a scaled finger would ring far longer than the real one. A
@@ -500,23 +580,17 @@ class SoftJointSolver:
             dofs = self.table.finger_dofs(f)
             block = np.ix_(dofs, dofs)
             true_ratio, _ = _first_mode(mass[block], self.stiffness[dofs], np.diag(self.table.damping[dofs]))
-            ratio, omega = _first_mode(scaled_mass[block], self.stiffness[dofs], self.damping[block])
+            ratio, omega = _first_mode(scaled_mass[block], self.stiffness[dofs], damping[block])
             alpha = max(0.0, 2.0 * omega * (true_ratio - ratio))
             for _ in range(30):  # the top-up must not cost stability: halve it until it does not
-                candidate = self.damping[block] + alpha * scaled_mass[block]
+                candidate = damping[block] + alpha * scaled_mass[block]
                 if explicit_spectral_radius(scaled_mass[block], self.stiffness[dofs], candidate,
                                             self.physics_dt_s) <= 1.0 + 1e-9:
                     break
                 alpha *= 0.5
             else:
                 alpha = 0.0
-            self.damping[block] += alpha * scaled_mass[block]
-
-    def _dof_scale_outer(self) -> np.ndarray:
-        """Matrix of (scale - 1) per pair of DOFs of one finger (0 across fingers)."""
-        s = self.inertia_scale[self.table.finger_of] - 1.0
-        same = self.table.finger_of[:, None] == self.table.finger_of[None, :]
-        return np.where(same, s[:, None], 0.0)
+            damping[block] += alpha * scaled_mass[block]
 
     def _soft_links(self):
         """(link index, finger) of every link a soft joint moves directly."""

@@ -182,17 +182,24 @@ def test_default_is_stable_at_the_extremes_of_its_own_step(finger):
     assert references.uniform_bending_arc(0.1, 0.0).tip_x_m == pytest.approx(0.1)
 
 
-def test_finger_wraps_a_cylinder_like_explicit_springs_at_1_4000(finger):
-    """Default at 1/240 against explicit springs at 1/4080 (true inertia; pybullet's own
-    mass-proportional link damping brings the reference to rest without touching statics)."""
-    default = wrap_cylinder(finger, DEFAULT)
+@pytest.fixture(scope="module")
+def cylinder_reference_n():
+    """Explicit springs at 1/4080 s around the cylinder (true inertia; pybullet's own
+    mass-proportional link damping brings them to rest without touching statics), N."""
     undamped = finger_model(DESCRIPTION, overrides=FingerOverrides(damping_ratio=0.0))
-    reference = wrap_cylinder(undamped, SolverSettings(integrator="euler", substeps=17),
-                              duration_s=5.0, link_damping_per_s=5.0)
-    assert default.max_penetration_m < 1e-4
-    assert default.joint_jitter_rad < 1e-5
-    assert default.contact_count >= 2  # the curl touches at two segments
-    assert default.force_magnitude_n == pytest.approx(reference.force_magnitude_n, rel=0.02)
+    return wrap_cylinder(undamped, SolverSettings(integrator="euler", substeps=17),
+                         duration_s=5.0, link_damping_per_s=5.0).force_magnitude_n
+
+
+@pytest.mark.parametrize("integrator", ["scaled", "rk4"])
+def test_finger_wraps_a_cylinder_like_explicit_springs_at_1_4000(finger, cylinder_reference_n, integrator):
+    """The default, and rk4 (whose fingers take the scaled scheme while they touch
+    something), at 1/240 s against explicit springs at 1/4080 s."""
+    wrap = wrap_cylinder(finger, SolverSettings(integrator=integrator))
+    assert wrap.max_penetration_m < 1e-4
+    assert wrap.joint_jitter_rad < 1e-5
+    assert wrap.contact_count >= 2  # the curl touches at two segments
+    assert wrap.force_magnitude_n == pytest.approx(cylinder_reference_n, rel=0.02)
 
 
 def test_implicit_settles_in_contact_at_1_240_without_jitter(finger):
@@ -204,9 +211,11 @@ def test_implicit_settles_in_contact_at_1_240_without_jitter(finger):
     assert wrap.force_magnitude_n > 0
 
 
-def test_two_fingers_hold_a_50_g_box_for_10_s_by_friction_alone():
+@pytest.mark.parametrize("integrator", ["scaled", "rk4"])
+def test_two_fingers_hold_a_50_g_box_for_10_s_by_friction_alone(integrator):
     gripper = gripper_model(DESCRIPTION.parent / "two_finger_dh.yaml")
-    held = pinch_box(gripper, DEFAULT, box_mass_kg=0.05, pressure_pa=20e3, hold_time_s=10.0)
+    settings = SolverSettings(integrator=integrator)
+    held = pinch_box(gripper, settings, box_mass_kg=0.05, pressure_pa=20e3, hold_time_s=10.0)
     assert held.contact_count >= 2
     assert held.slip_m < 1e-3
     assert held.max_friction_ratio <= 1.0 + 1e-9  # never more than mu times the normal force
@@ -333,3 +342,27 @@ def test_rk4_exponential_action_equals_the_dense_exponential(segments, damping_r
     expected = expm(h * generator) @ y
     got = _expm_action(h * generator, _balancing_scale(generator), y)
     assert np.abs(got - expected).max() <= 1e-9 * np.abs(expected).max()
+
+
+def test_rk4_finger_takes_the_scaled_inertia_while_it_touches_and_its_own_once_free(finger):
+    """rk4 integrates a finger only while it touches nothing; pressed against a cylinder its
+    links carry the scaled scheme's inertia (pybullet's contact carries it stably), and once
+    the cylinder is gone they have their own again."""
+    import pybullet as p
+
+    with FingerRig(finger, SolverSettings(integrator="rk4")) as rig:
+        link = int(rig.solver.table.joint_index[-1])
+        loaded = np.array(p.getDynamicsInfo(rig.body, link, physicsClientId=rig.client)[2])
+        shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=0.01, height=0.05, physicsClientId=rig.client)
+        cylinder = p.createMultiBody(0.0, shape, basePosition=[0.03, finger.spec.thickness_m / 2 + 0.01, 0.0],
+                                     physicsClientId=rig.client)
+        rig.solver.channels.command([60e3])
+        rig.run(2.0)
+        pressed = np.array(p.getDynamicsInfo(rig.body, link, physicsClientId=rig.client)[2])
+        assert pressed == pytest.approx(rig.solver._contact_inertia_scale[0] * loaded)
+        assert rig.solver._contact_inertia_scale[0] > 10
+        p.removeBody(cylinder, physicsClientId=rig.client)
+        rig.run(0.5)
+        free = np.array(p.getDynamicsInfo(rig.body, link, physicsClientId=rig.client)[2])
+        assert free == pytest.approx(loaded)
+        assert rig.tip_angle_rad() == pytest.approx(float(rig.solver.channels.tip_angles_rad()[0]), abs=0.05)
