@@ -249,7 +249,8 @@ def _first_error(error: ValidationError, document: SourceDocument) -> SoftsimErr
     if kind == "missing" and isinstance(entry["loc"][-1], int):  # a fixed-length list cut short
         given = len(_value_at(document.data, path))
         absent = sum(1 for e in entries if e["type"] == "missing" and e["loc"][:-1] == entry["loc"][:-1])
-        return SoftsimError(f"must have {given + absent} items (got {given})", document.locate(path), field_path)
+        message = f"must have {given + absent} items (got {given})"
+        return SoftsimError(message, document.locate(path), field_path)
     if kind == "missing":
         return SoftsimError(message, document.locate(path[:-1]), field_path)
     if kind == "extra_forbidden":

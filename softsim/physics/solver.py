@@ -382,7 +382,8 @@ class SoftJointSolver:
             if blown_up is not None:
                 error = np.full(len(self._rk4_chain.dofs), np.inf)
             else:
-                error = np.maximum(np.abs(coarse[0] - fine[0]), self.settings.dt_s * np.abs(coarse[1] - fine[1]))
+                dt_dv = self.settings.dt_s * np.abs(coarse[1] - fine[1])
+                error = np.maximum(np.abs(coarse[0] - fine[0]), dt_dv)
             if error.max() <= tolerance:
                 break
             if 2 * self.rk4_substeps > self.settings.rk4_max_substeps:
@@ -564,8 +565,8 @@ class SoftJointSolver:
         """Give pybullet a finger's link inertias times ``scale`` (of the loaded ones)."""
         for link, f in self._soft_links():
             if f == finger:
-                p.changeDynamics(self._body, link, localInertiaDiagonal=[x * scale for x in self._loaded_inertia[link]],
-                                 physicsClientId=self.client)
+                inertia = [x * scale for x in self._loaded_inertia[link]]
+                p.changeDynamics(self._body, link, localInertiaDiagonal=inertia, physicsClientId=self.client)
 
     def _restore_first_mode_damping(self, mass, scaled_mass, damping) -> None:
         """Give each finger's first mode back the damping ratio it has at its true inertia

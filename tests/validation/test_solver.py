@@ -301,7 +301,8 @@ def _stiff_light_undamped_finger_rig(settings: SolverSettings) -> FingerRig:
 def test_rk4_blowing_up_inside_a_step_is_reported_diverged_not_a_crash():
     """Held to 10 substeps, the step blows up to inf within its substeps; that is a divergence
     with its time and joint (it was a ValueError from the next substep's matrix balancing)."""
-    with _stiff_light_undamped_finger_rig(SolverSettings(integrator="rk4", rk4_tolerance_rad=math.inf)) as rig:
+    fixed = SolverSettings(integrator="rk4", rk4_tolerance_rad=math.inf)
+    with _stiff_light_undamped_finger_rig(fixed) as rig:
         rig.solver.rk4_substeps = 10
         rig.solver.channels.set_pressure([float(rig.solver.channels.max_pressure_pa[0])])
         with pytest.raises(Diverged, match=r"non-finite joint state .* at t=0\.00[0-3]"):
