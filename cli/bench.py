@@ -203,7 +203,7 @@ def stability(description, integrators, duration_s, max_rk4_substeps, rk4_tolera
 @click.option("--task-trials", type=int, default=1, show_default=True,
               help="Trials per object for --task.")
 @click.option("--finger/--no-finger", default=True, show_default=True,
-              help="Run the finger-level trade-off (tradeoff.csv; about half an hour); --no-finger runs only --task.")
+              help="Run the finger-level trade-off (tradeoff.csv; about a minute); --no-finger runs only --task.")
 def tradeoff(description, out_dir, task_scenario, task_trials, finger):
     """Error against the references (tip-load statics, frequency, damping, contact force and
     penetration on a cylinder) and wall time per simulated second for each integrator x dt x
@@ -225,7 +225,7 @@ def tradeoff(description, out_dir, task_scenario, task_trials, finger):
         raise SoftsimError("must be >= 1", field_path="--task-trials")
     if not finger and task_scenario is None:
         raise SoftsimError("--no-finger leaves nothing to run: give --task SCENARIO.yaml", field_path="--no-finger")
-    # loaded before the finger trade-off, so a bad scenario fails now, not half an hour later
+    # loaded before the finger trade-off, so a bad scenario fails now, not after it
     task = load_scenario(task_scenario) if task_scenario is not None else None
     if finger:
         rows = [r.as_dict() for r in run_tradeoff(description)]
