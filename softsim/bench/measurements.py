@@ -134,13 +134,25 @@ def _frequency_from_crossings(time_s: np.ndarray, signal: np.ndarray) -> float:
     return (len(crossing) - 1) / (crossing[-1] - crossing[0])
 
 
-def _damping_from_peaks(signal: np.ndarray) -> float:
-    """Damping ratio from the logarithmic decrement of the first and last positive peaks."""
+def _damping_from_peaks(signal: np.ndarray, floor: float = 0.02) -> float:
+    """Damping ratio from the logarithmic decrement of a free vibration's swings.
+
+    The signal is cut at its crossings of its mean into half cycles; the swing from each half
+    cycle's extreme to the next one's is what no offset of the rest position biases, and it
+    shrinks by half the decrement per half cycle. The decrement is the least-squares slope of
+    their logarithms over the swings still above ``floor`` of the first (below it the chain's
+    higher modes and round-off dominate). Measured against the peaks themselves about the
+    mean, as this did before, an exactly damped oscillator of ratio 0.1 read 0.131.
+    """
     x = signal - np.mean(signal)
-    peaks = np.flatnonzero((x[1:-1] > x[:-2]) & (x[1:-1] >= x[2:]) & (x[1:-1] > 0)) + 1
-    if len(peaks) < 2 or x[peaks[-1]] <= 0:
+    cuts = np.flatnonzero(np.signbit(x[:-1]) != np.signbit(x[1:])) + 1
+    extremes = np.array([x[a:b][np.argmax(np.abs(x[a:b]))] for a, b in zip(cuts[:-1], cuts[1:])])
+    swings = np.abs(np.diff(extremes))
+    if len(swings) < 2 or swings[0] <= 0:
         return math.nan
-    decrement = math.log(x[peaks[0]] / x[peaks[-1]]) / (len(peaks) - 1)
+    above = swings >= floor * swings[0]
+    kept = swings[:len(swings) if above.all() else max(2, int(np.argmin(above)))]
+    decrement = -2.0 * np.polyfit(np.arange(len(kept)), np.log(kept), 1)[0]
     # A slightly growing amplitude (round-off, or energy drift) reads as zero damping here;
     # the guard, not this estimate, is what catches real growth.
     return references.damping_ratio_from_decrement(max(decrement, 0.0))

@@ -185,6 +185,18 @@ def test_logarithmic_decrement_matches_successive_peaks():
     assert damping_ratio_from_decrement(measured) == pytest.approx(damping_ratio, rel=1e-6)
 
 
+@pytest.mark.parametrize("sample_hz", [120, 240])
+@pytest.mark.parametrize("damping_ratio", [0.0, 0.02, 0.1, 0.3])
+def test_free_vibration_damping_estimate_recovers_an_exact_oscillator(sample_hz, damping_ratio):
+    """The benches' estimate (softsim.bench.measurements), sampled at a solver step, with the
+    rest position offset: the swings it fits are offset-free."""
+    from softsim.bench.measurements import _damping_from_peaks
+
+    t = np.arange(1, int(1.5 * sample_hz) + 1) / sample_hz
+    x = damped_oscillator(t, 7.3, damping_ratio, 1.0).displacement_m + 0.01
+    assert _damping_from_peaks(x) == pytest.approx(damping_ratio, rel=0.01, abs=1e-4)
+
+
 # --- discrete chain statics -----------------------------------------------------------------
 
 

@@ -95,6 +95,15 @@ def test_scaled_first_frequency_is_the_one_it_states():
     assert vibration.frequency_hz < vibration.euler_bernoulli_hz
 
 
+@pytest.mark.parametrize("settings", [DEFAULT, SolverSettings(integrator="rk4")], ids=["default", "rk4"])
+def test_free_vibration_decays_at_the_damping_ratio_the_description_gives(finger, settings):
+    """The description's damping ratio is the first mode's (stiffness-proportional dampers,
+    and the scaled scheme's mass-proportional top-up for its slowed mode): a released finger's
+    swings decay at it."""
+    vibration = free_vibration(finger, settings, duration_s=1.5)
+    assert vibration.damping_ratio == pytest.approx(finger.spec.damping.ratio, rel=0.03)
+
+
 def _released_finger_trajectory(settings: SolverSettings, duration_s: float):
     """Joint angles after releasing the undamped finger from a curl, as the solver runs it."""
     model = finger_model(DESCRIPTION, overrides=FingerOverrides(damping_ratio=0.0))
