@@ -550,15 +550,13 @@ class SoftJointSolver:
         for f in range(len(self.table.fingers)):
             dofs = self.table.finger_dofs(f)
             block = np.ix_(dofs, dofs)
-            scale[f], finger_damping = _stable_inertia_scale(
+            scale[f], damping[block] = _stable_inertia_scale(
                 mass[block], self._rotational[block], self.stiffness[dofs], self.table.damping[dofs],
                 self.physics_dt_s,
             )
-            damping[block] = np.diag(finger_damping)
         same = self.table.finger_of[:, None] == self.table.finger_of[None, :]
         excess = scale[self.table.finger_of] - 1.0
         scaled_mass = mass + self._rotational * np.where(same, excess[:, None], 0.0)
-        self._restore_first_mode_damping(mass, scaled_mass, damping)
         return scale, damping, scaled_mass
 
     def _set_finger_inertia(self, finger: int, scale: float) -> None:
@@ -567,31 +565,6 @@ class SoftJointSolver:
             if f == finger:
                 inertia = [x * scale for x in self._loaded_inertia[link]]
                 p.changeDynamics(self._body, link, localInertiaDiagonal=inertia, physicsClientId=self.client)
-
-    def _restore_first_mode_damping(self, mass, scaled_mass, damping) -> None:
-        """Give each finger's first mode back the damping ratio it has at its true inertia
-        (adds to ``damping`` in place).
-
-        Stiffness-proportional damping damps a mode in proportion to its frequency, so the
-        slowed first mode of a scaled finger would ring far longer than the real one. A
-        mass-proportional part, ``alpha M``, tops it up: it acts mostly on the low modes and is
-        explicitly stable at any practical step (``alpha dt << 2``).
-        """
-        for f in range(len(self.table.fingers)):
-            dofs = self.table.finger_dofs(f)
-            block = np.ix_(dofs, dofs)
-            true_ratio, _ = _first_mode(mass[block], self.stiffness[dofs], np.diag(self.table.damping[dofs]))
-            ratio, omega = _first_mode(scaled_mass[block], self.stiffness[dofs], damping[block])
-            alpha = max(0.0, 2.0 * omega * (true_ratio - ratio))
-            for _ in range(30):  # the top-up must not cost stability: halve it until it does not
-                candidate = damping[block] + alpha * scaled_mass[block]
-                if explicit_spectral_radius(scaled_mass[block], self.stiffness[dofs], candidate,
-                                            self.physics_dt_s) <= 1.0 + 1e-9:
-                    break
-                alpha *= 0.5
-            else:
-                alpha = 0.0
-            damping[block] += alpha * scaled_mass[block]
 
     def _soft_links(self):
         """(link index, finger) of every link a soft joint moves directly."""
@@ -634,18 +607,27 @@ class SoftJointSolver:
 
 
 def _stable_inertia_scale(mass, rot, stiffness, damping, dt):
-    """Least rotational-inertia factor making one finger's explicit step stable.
+    """Least rotational-inertia factor making one finger's explicit step stable with the
+    damping it is handed; returns (factor, damping matrix).
 
-    The damping handed over is made per-DOF implicit, ``c / (1 + dt c / m_ii)``, so a heavily
-    damped high mode is stopped within a step instead of reversed. Returns (factor, damping).
+    The dampers are made per-DOF implicit, ``c / (1 + dt c / m_ii)``, so a heavily damped high
+    mode is stopped within a step instead of reversed. Stiffness-proportional damping damps a
+    mode in proportion to its frequency, so the slowed first mode of a scaled finger would ring
+    far longer than the real one: a mass-proportional part, ``alpha M``, gives it back the
+    damping ratio it has at its true inertia, acting mostly on the low modes. The step must be
+    stable with that part in: at 2 substeps per step the least factor without it left no room
+    for it (the top-up, halved until stable, gave the first mode 0.069 for 0.1).
     """
+    true_ratio, _ = _first_mode(mass, stiffness, np.diag(damping))
 
-    def damping_at(m):
-        return damping / (1.0 + dt * damping / np.diag(m))
+    def handed_over(scale):
+        m = mass + (scale - 1.0) * rot
+        c = np.diag(damping / (1.0 + dt * damping / np.diag(m)))
+        ratio, omega = _first_mode(m, stiffness, c)
+        return m, c + max(0.0, 2.0 * omega * (true_ratio - ratio)) * m
 
     def stable(scale):
-        m = mass + (scale - 1.0) * rot
-        c = damping_at(m)
+        m, c = handed_over(scale)
         omega_max = math.sqrt(max(np.linalg.eigvals(np.linalg.solve(m, np.diag(stiffness))).real))
         if omega_max * dt > SCALED_OMEGA_DT:
             return False
@@ -657,7 +639,7 @@ def _stable_inertia_scale(mass, rot, stiffness, damping, dt):
         )
 
     if stable(1.0):
-        return 1.0, damping_at(mass)
+        return 1.0, handed_over(1.0)[1]
     lo, hi = 1.0, 2.0
     while not stable(hi):
         lo, hi = hi, hi * 4.0
@@ -668,7 +650,7 @@ def _stable_inertia_scale(mass, rot, stiffness, damping, dt):
         lo, hi = (lo, mid) if stable(mid) else (mid, hi)
         if hi / lo < 1.001:
             break
-    return hi, damping_at(mass + (hi - 1.0) * rot)
+    return hi, handed_over(hi)[1]
 
 
 def _chain_rate(minv, stiffness, damping) -> np.ndarray:

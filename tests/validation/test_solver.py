@@ -95,11 +95,12 @@ def test_scaled_first_frequency_is_the_one_it_states():
     assert vibration.frequency_hz < vibration.euler_bernoulli_hz
 
 
-@pytest.mark.parametrize("settings", [DEFAULT, SolverSettings(integrator="rk4")], ids=["default", "rk4"])
+@pytest.mark.parametrize("settings", [DEFAULT, SolverSettings(substeps=2), SolverSettings(integrator="rk4")],
+                         ids=["default", "default x2", "rk4"])
 def test_free_vibration_decays_at_the_damping_ratio_the_description_gives(finger, settings):
     """The description's damping ratio is the first mode's (stiffness-proportional dampers,
-    and the scaled scheme's mass-proportional top-up for its slowed mode): a released finger's
-    swings decay at it."""
+    and the scaled scheme's mass-proportional top-up for its slowed mode, which its inertia
+    factor leaves room for): a released finger's swings decay at it."""
     vibration = free_vibration(finger, settings, duration_s=1.5)
     assert vibration.damping_ratio == pytest.approx(finger.spec.damping.ratio, rel=0.03)
 
