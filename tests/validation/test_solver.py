@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -192,24 +193,30 @@ def test_default_is_stable_at_the_extremes_of_its_own_step(finger):
     assert references.uniform_bending_arc(0.1, 0.0).tip_x_m == pytest.approx(0.1)
 
 
-@pytest.fixture(scope="module")
-def cylinder_reference_n():
+# (radius m, where it touches the straight finger m, pressure Pa): the default wrap, a larger
+# cylinder nearer the root, a thin one near the tip at lower pressure
+CYLINDERS = [(0.01, 0.03, 60e3), (0.02, 0.03, 60e3), (0.005, 0.06, 40e3)]
+
+
+@functools.cache
+def _cylinder_reference_n(radius_m: float, centre_x_m: float, pressure_pa: float) -> float:
     """Explicit springs at 1/4080 s around the cylinder (true inertia; pybullet's own
     mass-proportional link damping brings them to rest without touching statics), N."""
     undamped = finger_model(DESCRIPTION, overrides=FingerOverrides(damping_ratio=0.0))
-    return wrap_cylinder(undamped, SolverSettings(integrator="euler", substeps=17),
-                         duration_s=5.0, link_damping_per_s=5.0).force_magnitude_n
+    return wrap_cylinder(undamped, SolverSettings(integrator="euler", substeps=17), radius_m, centre_x_m,
+                         pressure_pa, duration_s=5.0, link_damping_per_s=5.0).force_magnitude_n
 
 
+@pytest.mark.parametrize("cylinder", CYLINDERS, ids=["default", "large", "thin"])
 @pytest.mark.parametrize("integrator", ["scaled", "rk4"])
-def test_finger_wraps_a_cylinder_like_explicit_springs_at_1_4000(finger, cylinder_reference_n, integrator):
+def test_finger_wraps_a_cylinder_like_explicit_springs_at_1_4000(finger, integrator, cylinder):
     """The default, and rk4 (whose fingers take the scaled scheme while they touch
     something), at 1/240 s against explicit springs at 1/4080 s."""
-    wrap = wrap_cylinder(finger, SolverSettings(integrator=integrator))
+    wrap = wrap_cylinder(finger, SolverSettings(integrator=integrator), *cylinder)
     assert wrap.max_penetration_m < 1e-4
     assert wrap.joint_jitter_rad < 1e-5
-    assert wrap.contact_count >= 2  # the curl touches at two segments
-    assert wrap.force_magnitude_n == pytest.approx(cylinder_reference_n, rel=0.02)
+    assert wrap.contact_count >= 2  # the curl touches at two segments or more
+    assert wrap.force_magnitude_n == pytest.approx(_cylinder_reference_n(*cylinder), rel=0.02)
 
 
 def test_implicit_settles_in_contact_at_1_240_without_jitter(finger):
