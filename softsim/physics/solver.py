@@ -15,9 +15,11 @@ how they are integrated. Integrators (``SolverSettings.integrator``):
   contact-aware: each contact of a finger link (from the last step's collision query, its
   distance corrected by h Jn v) is a penalty row along its normal inside that solve, with an
   active set that drops pulling rows; pybullet is handed the torque landing it on the result.
-  Stable at any step and in contact, first order, and it damps real motion; since the solver
-  carries the normal load, pybullet's friction sees only part of it (DESIGN.md section 2), so
-  grasps held by friction slip: use ``scaled`` for those.
+  First order, and it damps real motion. Stable over the stability grid but for the undamped
+  finger's full-pressure swing, and in most contacts, though not all: it diverged in one of
+  five cylinder wraps, and its contact force is 12-21 % off in most (docs/solver.md). Since the
+  solver carries the normal load, pybullet's friction sees only part of it (DESIGN.md section
+  2), so grasps held by friction slip: use ``scaled`` for those.
 - ``rk4``: the solver integrates the fingers itself with classical Runge-Kutta in
   commutator-free exponential form (CF4): the chain is written exactly as y' = G(y) [y; 1], and
   each of RK4's four stages advances the state by the matrix exponential of the stage
