@@ -80,9 +80,11 @@ def test_loglog_slope_recovers_a_power_law():
 
 def test_steady_worker_throughput_cancels_the_start_up():
     """Batches of 10 and 20 trials: one worker pays 2 s of start-up and 1 s per trial, two
-    workers 2 s more start-up and half a second per trial."""
-    fastest = {(1, 2): (12.0, 10), (1, 4): (22.0, 20), (2, 2): (9.0, 10), (2, 4): (14.0, 20)}
+    workers 2 s more start-up and half a second per trial (each trial itself taking 1.25 s in
+    the larger batch: the cores slowing each other down)."""
+    fastest = {(1, 2): (12.0, 10, 1.0), (1, 4): (22.0, 20, 1.0), (2, 2): (9.0, 10, 1.0), (2, 4): (14.0, 20, 1.25)}
     rows = {(r["section"], r["case"]): r for r in speed.worker_rows(fastest)}
+    assert "a trial took 1.250 s (1.25x with 1 worker)" in rows["workers", "2"]["note"]
     assert rows["workers_steady", "2"]["ratio"] == pytest.approx(2.0)
     assert rows["workers", "2"]["ratio"] == pytest.approx((20 / 14) / (20 / 22))
     assert rows["workers_steady", "1"]["ratio"] == rows["workers", "1"]["ratio"] == 1.0

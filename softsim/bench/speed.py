@@ -19,6 +19,7 @@ Speed is never asserted against a wall-clock threshold in tests: the machine is 
 from __future__ import annotations
 
 import contextlib
+import csv
 import math
 import tempfile
 import time
@@ -363,21 +364,29 @@ def stand_cost(model: FingerModel, settings: SolverSettings, duration_s: float, 
         return 1.0 / (rate * settings.dt_s)
 
 
-def batch_wall_s(scenario, workers: int, trials_per_object: int) -> tuple[float, int]:
-    """Wall seconds of a batch (logging off) with ``workers`` processes, and its size.
+def batch_wall_s(scenario, workers: int, trials_per_object: int) -> tuple[float, int, float]:
+    """Wall seconds of a batch (logging off) with ``workers`` processes, its size, and the mean
+    wall seconds of its trials themselves (their ``wall_time_s``).
 
     Process start-up (spawn, imports, compiling the robot) is included: a user pays it too.
+    The trials' own time tells the machine's share of a shortfall from the batch's: on a host
+    whose cores slow each other down, every trial of a two-worker batch takes longer.
     """
     with tempfile.TemporaryDirectory(prefix="softsim-speed-") as folder:
         start = time.perf_counter()
         summary = run_batch(scenario, folder, workers=workers, progress=False, trials=trials_per_object)
-        return time.perf_counter() - start, summary.trials_run
+        wall = time.perf_counter() - start
+        with open(Path(folder) / "trials.csv", newline="") as table:
+            trial_walls = [float(row["wall_time_s"]) for row in csv.DictReader(table)]
+        return wall, summary.trials_run, float(np.mean(trial_walls))
 
 
-def worker_rows(fastest: dict[tuple[int, int], tuple[float, int]]) -> list[dict]:
-    """Throughput rows from the fastest (wall s, trials) of each (workers, trials per object).
+def worker_rows(fastest: dict[tuple[int, int], tuple[float, int, float]]) -> list[dict]:
+    """Throughput rows from the fastest (wall s, trials, mean trial wall s) of each (workers,
+    trials per object).
 
-    ``workers``: trials per wall second of the largest batch, start-up included. ``workers_steady``
+    ``workers``: trials per wall second of the largest batch, start-up included, its note also
+    the trials' own mean wall time against one worker's. ``workers_steady``
     (with two batch sizes): the extra trials of the larger batch over the extra wall time, so the
     fixed start-up (spawning workers, their imports and first scene) cancels: the rate a long
     batch (a sweep of thousands of trials) runs at. Ratios are against the first worker count.
@@ -386,14 +395,16 @@ def worker_rows(fastest: dict[tuple[int, int], tuple[float, int]]) -> list[dict]
     sizes = sorted({k for _, k in fastest})
     rows = []
     total = {w: fastest[w, sizes[-1]][1] / fastest[w, sizes[-1]][0] for w in counts}
+    first_trial_s = fastest[counts[0], sizes[-1]][2]
     for w in counts:
-        wall, trials = fastest[w, sizes[-1]]
+        wall, trials, trial_s = fastest[w, sizes[-1]]
         rows.append(_row("workers", f"{w}", w, None, wall, ratio=total[w] / total[counts[0]],
-                         note=f"{trials} trials, {total[w]:.3f} trials/s, start-up included"))
+                         note=f"{trials} trials, {total[w]:.3f} trials/s, start-up included; a trial took "
+                              f"{trial_s:.3f} s ({trial_s / first_trial_s:.2f}x with {counts[0]} worker)"))
     if len(sizes) > 1:
         steady = {}
         for w in counts:
-            (small_wall, small), (large_wall, large) = fastest[w, sizes[0]], fastest[w, sizes[-1]]
+            (small_wall, small, _), (large_wall, large, _) = fastest[w, sizes[0]], fastest[w, sizes[-1]]
             steady[w] = (large - small) / (large_wall - small_wall)
         for w in counts:
             rows.append(_row("workers_steady", f"{w}", w, None, None, ratio=steady[w] / steady[counts[0]],
@@ -517,7 +528,7 @@ def speed_rows(scenario, config: SpeedBenchConfig = SpeedBenchConfig(), log_fold
             rows.append(_row("objects", f"{n}", n, 1.0, cost, ratio=cost / object_costs[0],
                              note="scene loop, objects riding the belt"))
         sizes = (config.worker_trials_per_object, 2 * config.worker_trials_per_object)
-        fastest = {(w, k): (math.inf, 0) for w in config.workers for k in sizes}
+        fastest = {(w, k): (math.inf, 0, math.nan) for w in config.workers for k in sizes}
         for _ in range(config.worker_repeats):  # interleaved, fastest of each: noise only slows a run
             for w in config.workers:
                 for k in sizes:
