@@ -238,6 +238,16 @@ def test_two_fingers_hold_a_50_g_box_for_10_s_by_friction_alone(integrator):
     assert held.max_friction_ratio <= 1.0 + 1e-9  # never more than mu times the normal force
 
 
+def test_friction_stays_in_the_coulomb_cone_where_the_grasp_is_at_its_limit():
+    """At 12 kPa the pinch's friction reaches mu N: pybullet's cone friction (its default, which
+    softsim keeps) holds it there, where pyramid friction (``enableConeFriction=0``, 8.6 % cheaper
+    a step) lets it reach 1.15 mu N."""
+    gripper = gripper_model(DESCRIPTION.parent / "two_finger_dh.yaml")
+    held = pinch_box(gripper, DEFAULT, box_mass_kg=0.05, pressure_pa=12e3, hold_time_s=10.0)
+    assert held.max_friction_ratio == pytest.approx(1.0, abs=1e-6)
+    assert held.slip_m < 1e-3
+
+
 def test_default_never_diverges_over_the_extreme_grid():
     from softsim.bench.stability import grid, run_cell
 
