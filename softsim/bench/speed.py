@@ -19,7 +19,6 @@ Speed is never asserted against a wall-clock threshold in tests: the machine is 
 from __future__ import annotations
 
 import contextlib
-import csv
 import math
 import tempfile
 import time
@@ -376,9 +375,8 @@ def batch_wall_s(scenario, workers: int, trials_per_object: int) -> tuple[float,
         start = time.perf_counter()
         summary = run_batch(scenario, folder, workers=workers, progress=False, trials=trials_per_object)
         wall = time.perf_counter() - start
-        with open(Path(folder) / "trials.csv", newline="") as table:
-            trial_walls = [float(row["wall_time_s"]) for row in csv.DictReader(table)]
-        return wall, summary.trials_run, float(np.mean(trial_walls))
+    trial_walls = [float(row["wall_time_s"]) for row in summary.trial_rows]
+    return wall, summary.trials_run, float(np.mean(trial_walls))
 
 
 def worker_rows(fastest: dict[tuple[int, int], tuple[float, int, float]]) -> list[dict]:

@@ -12,7 +12,6 @@ both cheaper and at least as accurate on the worst of its errors.
 
 from __future__ import annotations
 
-import csv
 import math
 import statistics
 import tempfile
@@ -194,9 +193,8 @@ def task_tradeoff(base: Scenario, trials_per_object: int = 1,
         scenario = base.model_copy(update={"robot": robot, "trials_per_object": trials_per_object})
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
-            run_batch(scenario, out, workers=1, progress=False)
+            trials = run_batch(scenario, out, workers=1, progress=False).trial_rows
             wall = time.perf_counter() - start
-            trials = list(csv.DictReader(open(Path(out) / "trials.csv", encoding="utf-8")))
         simulated = sum(float(r["sim_time_s"] or 0.0) for r in trials)
         counts = Counter(r["outcome"] for r in trials)
         successes = [r for r in trials if r["outcome"] == "success"]

@@ -97,10 +97,12 @@ class ResultFiles:
 
 @dataclass(frozen=True)
 class BatchSummary(ResultFiles):
-    """What a batch produced: the per-object table and where the files are."""
+    """What a batch produced: the per-object table, the trials' rows (as in trials.csv, in trial
+    order) and where the files are."""
 
     out_dir: Path
     objects: tuple[ObjectSummary, ...]
+    trial_rows: tuple[dict[str, str], ...]
     trials_run: int
     trials_resumed: int
 
@@ -142,7 +144,7 @@ def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume:
     write_atomically(out_dir / TRIALS_CSV, csv_text(TrialResult.columns(), ordered).encode())
     objects = summarise(scenario, ordered)
     write_atomically(out_dir / SUMMARY_CSV, csv_text(summary_columns(), [summary_row(o) for o in objects]).encode())
-    return BatchSummary(out_dir, tuple(objects), len(todo), len(done))
+    return BatchSummary(out_dir, tuple(objects), tuple(ordered), len(todo), len(done))
 
 
 def _prepare_output(scenario: Scenario, out_dir: Path, resume: bool, trials: set[int]) -> dict[int, dict]:
