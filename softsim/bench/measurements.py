@@ -119,7 +119,7 @@ def free_vibration(model: FingerModel, settings: SolverSettings, duration_s: flo
     return Vibration(
         frequency_hz=_frequency_from_crossings(times, tip_y),
         euler_bernoulli_hz=references.cantilever_frequency_hz(ei, model.mass_per_length_kg_m, length),
-        predicted_hz=predicted, damping_ratio=_damping_from_peaks(tip_y), time_s=times,
+        predicted_hz=predicted, damping_ratio=_damping_from_swings(tip_y), time_s=times,
         tip_y_m=tip_y, wall_s=wall,
     )
 
@@ -134,7 +134,7 @@ def _frequency_from_crossings(time_s: np.ndarray, signal: np.ndarray) -> float:
     return (len(crossing) - 1) / (crossing[-1] - crossing[0])
 
 
-def _damping_from_peaks(signal: np.ndarray, floor: float = 0.02) -> float:
+def _damping_from_swings(signal: np.ndarray, floor: float = 0.02) -> float:
     """Damping ratio from the logarithmic decrement of a free vibration's swings.
 
     The signal is cut at its crossings of its mean into half cycles; the swing from each half

@@ -33,8 +33,8 @@ def one_blas_thread() -> None:
     spawns, unless the user set a count. softsim's matrices are small, and on a 2-core machine
     whose other core runs a second worker, BLAS threads only wait for each other. Measured:
     scipy's exponential of a 101 x 101 matrix (the size of rk4's 50-segment finger), 15.9 ms
-    with two threads against 0.75 ms with one; the stability grid's 50-segment rk4 cell, 18.3
-    s against 1.6 s."""
+    with two threads against 0.75 ms with one; 0.5 s of the stability grid's 50-segment rk4
+    cell, 18.3 s against 1.6 s."""
     for name in WORKER_THREAD_ENV:
         os.environ.setdefault(name, "1")
 

@@ -190,11 +190,11 @@ def test_logarithmic_decrement_matches_successive_peaks():
 def test_free_vibration_damping_estimate_recovers_an_exact_oscillator(sample_hz, damping_ratio):
     """The benches' estimate (softsim.bench.measurements), sampled at a solver step, with the
     rest position offset: the swings it fits are offset-free."""
-    from softsim.bench.measurements import _damping_from_peaks
+    from softsim.bench.measurements import _damping_from_swings
 
     t = np.arange(1, int(1.5 * sample_hz) + 1) / sample_hz
     x = damped_oscillator(t, 7.3, damping_ratio, 1.0).displacement_m + 0.01
-    assert _damping_from_peaks(x) == pytest.approx(damping_ratio, rel=0.01, abs=1e-4)
+    assert _damping_from_swings(x) == pytest.approx(damping_ratio, rel=0.01, abs=1e-4)
 
 
 # --- discrete chain statics -----------------------------------------------------------------
