@@ -608,7 +608,22 @@ class SoftJointSolver:
         return mass[np.ix_(self._soft_columns, self._soft_columns)]
 
 
+_STABLE_SCALES: dict[bytes, tuple[float, np.ndarray]] = {}
+"""_stable_inertia_scale's answers in this process, by the exact bytes of its inputs."""
+
+
 def _stable_inertia_scale(mass, rot, stiffness, damping, dt):
+    """:func:`_search_stable_inertia_scale`, remembered: every trial of a batch asks it the same
+    question for the same finger (its search took 33 ms of a trial's 60 ms set-up)."""
+    inputs = [np.asarray(x, dtype=float) for x in (mass, rot, stiffness, damping, [dt])]
+    key = b"".join(str(x.shape).encode() + x.tobytes() for x in inputs)
+    if key not in _STABLE_SCALES:
+        _STABLE_SCALES[key] = _search_stable_inertia_scale(mass, rot, stiffness, damping, dt)
+    scale, damping_matrix = _STABLE_SCALES[key]
+    return scale, damping_matrix.copy()
+
+
+def _search_stable_inertia_scale(mass, rot, stiffness, damping, dt):
     """Least rotational-inertia factor making one finger's explicit step stable with the
     damping it is handed; returns (factor, damping matrix).
 

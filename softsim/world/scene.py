@@ -84,11 +84,13 @@ def compile_robot(robot) -> CompiledModel:
     return compile_description(check_description(description, loaded.document))
 
 
+@functools.lru_cache(maxsize=8)
 def scene_urdf_text(compiled: CompiledModel, visuals: bool = True) -> str:
     """The compiled URDF without the collision shapes of the arm links that can touch nothing;
     without ``visuals``, without any visual shape either, for when nothing renders or logs the
     robot (the arm's visual meshes are most of its load, 35 ms of 40; pybullet then reports the
-    collision shapes as the visuals)."""
+    collision shapes as the visuals). Cached per process: every trial of a batch loads the same
+    text, and editing the XML took 14 ms of a trial's set-up."""
     robot = ET.fromstring(compiled.urdf_text)
     for link in robot.iter("link"):
         if link.get("name") in ARM_LINKS_WITHOUT_COLLISION:
