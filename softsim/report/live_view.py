@@ -17,6 +17,7 @@ import pybullet as p
 
 from softsim.errors import SoftsimError
 from softsim.log import body_frames as bf
+from softsim.physics.engine import use_broadphase_margin
 from softsim.physics.soft_joints import joint_indices_by_name, movable_joints
 from softsim.task.observer import SceneView, TrialInfo
 from softsim.world.scene import load_robot_body
@@ -37,6 +38,7 @@ def open_client(connection_mode: int) -> int:
         raise SoftsimError(f"cannot open the pybullet GUI: {error}") from None
     if client < 0:
         raise SoftsimError("cannot open the pybullet GUI (pybullet could not connect to the display)")
+    use_broadphase_margin()
     return client
 
 
@@ -71,6 +73,7 @@ class LiveViewObserver:
     def on_start(self, info: TrialInfo, scene: SceneView) -> None:
         """Build the visual copies of the scene's bodies in the viewer's client."""
         p.resetSimulation(physicsClientId=self.client)
+        use_broadphase_margin()  # pybullet zeroed it for every client, the trial's too
         p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=self.client)
         robot_frames = bf.body_frames(scene.client, scene.robot, scene.link_names)
         robot_copy = load_robot_body(self.client, scene.compiled)
