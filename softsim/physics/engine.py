@@ -27,9 +27,11 @@ step and is re-inserted into the tree and queried against both of Bullet's trees
 finger segment moving 1-2 mm per step is re-inserted every few steps: collision detection takes
 27 % fewer instructions over one trial per object (callgrind; 19, 23, 20 and 18 % fewer at 1, 2,
 10 and 20 mm, where the larger boxes hand more pairs to the narrow phase), 8.7 % of the whole
-step. The margin only decides which pairs of colliders reach the narrow phase, which keeps
-contact points within the contact breaking threshold (20 mm) either way, so the same contacts
-are made; it moves a trial's chaotic last digits, not its outcome (docs/speed.md, change 16)."""
+step. The margin only decides which pairs of colliders reach the narrow phase; every pair within
+the contact breaking threshold (20 mm) reaches it either way, so no contact is missed or added.
+Pairs live longer, though, so Bullet's contact manifolds come and go in another order and its
+solver, stopped at the scenario's iterations, visits the contacts in another order: a trial's
+chaotic last digits move, not its outcome (docs/speed.md, change 16)."""
 
 _ELF64_SYMBOL = np.dtype([("name", "<u4"), ("info", "u1"), ("other", "u1"), ("section", "<u2"),
                           ("value", "<u8"), ("size", "<u8")])
