@@ -30,8 +30,10 @@ finger segment moving 1-2 mm per step is re-inserted every few steps: collision 
 step. The margin only decides which pairs of colliders reach the narrow phase; every pair within
 the contact breaking threshold (20 mm) reaches it either way, so no contact is missed or added.
 Pairs live longer, though, so Bullet's contact manifolds come and go in another order and its
-solver, stopped at the scenario's iterations, visits the contacts in another order: a trial's
-chaotic last digits move, not its outcome (docs/speed.md, change 16)."""
+solver, stopped at the scenario's iterations, visits the contacts in another order. A trial's
+chaotic last digits move, and so does what that unconverged solve leaves loose (the dwarf's
+creep at 10 iterations: a mean 1.04 -> 1.28 mm, against 0.27 converged either way); outcomes do
+not (docs/speed.md, change 16)."""
 
 _ELF64_SYMBOL = np.dtype([("name", "<u4"), ("info", "u1"), ("other", "u1"), ("section", "<u2"),
                           ("value", "<u8"), ("size", "<u8")])
