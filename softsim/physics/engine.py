@@ -27,8 +27,9 @@ step and is re-inserted into the tree and queried against both of Bullet's trees
 per step in a default trial). With 5 mm a finger segment moving 1-2 mm per step is re-inserted
 every few steps (4.7 re-insertions per step): collision detection takes 27 % fewer instructions
 over one trial per object (callgrind; 19, 23, 20 and 18 % fewer at 1, 2, 10 and 20 mm, where
-the larger boxes hand more pairs to the narrow phase), 8.7 % of the whole step. The margin only decides which pairs of colliders reach the narrow phase; every pair within
-the contact breaking threshold (20 mm) reaches it either way, so no contact is missed or added.
+the larger boxes hand more pairs to the narrow phase), 8.7 % of the whole step. The margin only
+decides which pairs of colliders reach the narrow phase; every pair within the contact breaking
+threshold (20 mm) reaches it either way, so no contact is missed or added.
 Pairs live longer, though, so Bullet's contact manifolds come and go in another order and its
 solver, stopped at the scenario's iterations, visits the contacts in another order. A trial's
 chaotic last digits move, and so does what that unconverged solve leaves loose (the dwarf's
