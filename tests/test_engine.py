@@ -33,9 +33,7 @@ def _boxes_tumbling_onto_a_floor(margin_m: float) -> tuple[np.ndarray, list[int]
     """Poses after 2 s of eight boxes dropped in a heap onto a floor, and the contact count per step."""
     client = engine.connect()
     try:
-        engine.use_broadphase_margin()
-        if margin_m != engine.BROADPHASE_MARGIN_M:
-            engine.ctypes.c_double.from_address(engine._broadphase_margin_address()).value = margin_m
+        assert engine.use_broadphase_margin(margin_m)
         p.setGravity(0, 0, -9.81, physicsClientId=client)
         p.setPhysicsEngineParameter(fixedTimeStep=1 / 240, deterministicOverlappingPairs=1, physicsClientId=client)
         floor = p.createCollisionShape(p.GEOM_BOX, halfExtents=[1, 1, 0.05], physicsClientId=client)

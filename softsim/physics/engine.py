@@ -70,8 +70,9 @@ def connect() -> int:
     return client
 
 
-def use_broadphase_margin() -> bool:
-    """Set Bullet's broadphase margin to :data:`BROADPHASE_MARGIN_M`; whether that could be done.
+def use_broadphase_margin(margin_m: float = BROADPHASE_MARGIN_M) -> bool:
+    """Set Bullet's broadphase margin (m; softsim's :data:`BROADPHASE_MARGIN_M` unless another is
+    asked for, as a comparison with pybullet's own 0 does); whether that could be done.
 
     pybullet has no call for it: ``gDbvtMargin`` is a variable of its library, one for the whole
     process, which pybullet zeroes whenever it makes a world (``connect``, ``resetSimulation``),
@@ -83,7 +84,7 @@ def use_broadphase_margin() -> bool:
     address = _broadphase_margin_address()
     if address is None:
         return False
-    ctypes.c_double.from_address(address).value = BROADPHASE_MARGIN_M
+    ctypes.c_double.from_address(address).value = margin_m
     return True
 
 
