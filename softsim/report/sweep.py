@@ -22,9 +22,8 @@ from matplotlib.figure import Figure  # noqa: E402
 from ruamel.yaml import YAML  # noqa: E402
 
 from softsim.report.results import read_csv_rows  # noqa: E402
+from softsim.sweep import ALL_OBJECTS, SWEEP_YAML  # noqa: E402
 
-SWEEP_FILE = "sweep.yaml"
-ALL_OBJECTS = "all"
 FIDELITY_FIELDS = ("segments",)
 """Last parts of field paths whose larger values are finer models."""
 SECTION_TITLE = "Sweep: success and cost per point"
@@ -68,9 +67,9 @@ class SweepResults:
 def read_sweep_results(folder: str | Path) -> SweepResults | None:
     """The sweep in ``folder``, or None when it is not a sweep's output folder."""
     folder = Path(folder)
-    if not (folder / SWEEP_FILE).is_file() or not (folder / "summary.csv").is_file():
+    if not (folder / SWEEP_YAML).is_file() or not (folder / "summary.csv").is_file():
         return None
-    sweep = YAML(typ="safe", pure=True).load((folder / SWEEP_FILE).read_text(encoding="utf-8"))
+    sweep = YAML(typ="safe", pure=True).load((folder / SWEEP_YAML).read_text(encoding="utf-8"))
     values = {p["point"]: tuple(p["values"]) for p in sweep["points"]}
     rows = []
     for row in read_csv_rows(folder / "summary.csv", required=("point", "object", "trials", "successes")):

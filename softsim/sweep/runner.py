@@ -35,6 +35,7 @@ from ruamel.yaml import YAML
 
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location, SoftsimError
+from softsim.sweep import ALL_OBJECTS, SWEEP_YAML
 from softsim.sweep.plots import write_plots
 from softsim.sweep.points import run_point_trial
 from softsim.sweep.spec import Sweep
@@ -55,8 +56,6 @@ from softsim.task.scenario import ObjectConfig, dump_scenario
 from softsim.task.trial import TrialResult, TrialSpec
 from softsim.task.workers import MAX_ATTEMPTS, map_with_retries
 
-SWEEP_YAML = "sweep.yaml"
-ALL_OBJECTS = "all"
 
 
 @dataclass(frozen=True)
