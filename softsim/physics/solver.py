@@ -169,7 +169,6 @@ class SoftJointSolver:
         )
         self._rk4_least_substeps = self.rk4_substeps
         self._rk4_chains: dict[bytes, _Rk4Chain] = {}  # by the DOFs integrated (the free fingers)
-        self._rk4_chain = self._rk4_chain_of(np.arange(len(self._joints)))
         self._rk4_steps = 0
         self._rigid_torque_cap = self._rigid_torque_caps()
         energy_bound = settings.guard.max_energy_j
@@ -289,14 +288,14 @@ class SoftJointSolver:
         (``rk4_tolerance_rad`` inf) a blow-up is the guard's divergence. A finite state past the
         guard's bounds is the guard's, after the step: a stiff undamped finger's true motion can
         pass its speed bound, and no substep count would change that."""
-        self._rk4_chain = self._rk4_chain_of(dofs)
+        chain = self._rk4_chain_of(dofs)
         full_q, full_v = self._full_state()
         if not math.isfinite(self.settings.rk4_tolerance_rad):
-            step = self._rk4_integrate(full_q, full_v, rest, self.rk4_substeps)
+            step = self._rk4_integrate(chain, full_q, full_v, rest, self.rk4_substeps)
         else:
-            step = self._rk4_try(full_q, full_v, rest, self.rk4_substeps)
+            step = self._rk4_try(chain, full_q, full_v, rest, self.rk4_substeps)
             if isinstance(step, Diverged) or self._rk4_steps % RK4_CHECK_STEPS == 0:
-                step = self._rk4_adapt_substeps(full_q, full_v, rest, step)
+                step = self._rk4_adapt_substeps(chain, full_q, full_v, rest, step)
         self._rk4_steps += 1
         q, v, mass0, bias0 = step
         dt = self.settings.dt_s
@@ -349,28 +348,27 @@ class SoftJointSolver:
         )
         self._set_finger_inertia(finger, scale)
 
-    def _rk4_integrate(self, full_q, full_v, rest, substeps: int):
-        """The present state advanced by one step in ``substeps`` substeps, and M and bias at
-        its start; raises Diverged at the first substep that blows up to NaN or inf."""
+    def _rk4_integrate(self, chain: _Rk4Chain, full_q, full_v, rest, substeps: int):
+        """The present state of ``chain`` advanced by one step in ``substeps`` substeps, and M
+        and bias at its start; raises Diverged at the first substep that blows up to NaN or inf."""
         h = self.settings.dt_s / substeps
-        chain = self._rk4_chain
         q, v = self.q[chain.dofs], self.v[chain.dofs]
         with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is caught just below
             for sub in range(substeps):
-                q, v, mass, bias = self._exponential_rk4_substep(full_q, full_v, q, v, rest, h)
+                q, v, mass, bias = self._exponential_rk4_substep(chain, full_q, full_v, q, v, rest, h)
                 if sub == 0:
                     mass0, bias0 = mass, bias
                 check_finite(q, v, chain.names, self.time_s + (sub + 1) * h)
         return q, v, mass0, bias0
 
-    def _rk4_try(self, full_q, full_v, rest, substeps: int):
+    def _rk4_try(self, chain: _Rk4Chain, full_q, full_v, rest, substeps: int):
         """:meth:`_rk4_integrate`, or the Diverged of the substep that blew up."""
         try:
-            return self._rk4_integrate(full_q, full_v, rest, substeps)
+            return self._rk4_integrate(chain, full_q, full_v, rest, substeps)
         except Diverged as blown_up:
             return blown_up
 
-    def _rk4_adapt_substeps(self, full_q, full_v, rest, coarse):
+    def _rk4_adapt_substeps(self, chain: _Rk4Chain, full_q, full_v, rest, coarse):
         """Step doubling: the step taken again with twice the substeps estimates the local error
         of the coarse one (infinite if either blew up). The substeps double while it is past the
         tolerance, and halve (not below the count the modes need) while half of them would hold
@@ -379,10 +377,10 @@ class SoftJointSolver:
         tolerance = self.settings.rk4_tolerance_rad
         least = self._rk4_least_substeps
         while True:
-            fine = self._rk4_try(full_q, full_v, rest, 2 * self.rk4_substeps)
+            fine = self._rk4_try(chain, full_q, full_v, rest, 2 * self.rk4_substeps)
             blown_up = next((s for s in (fine, coarse) if isinstance(s, Diverged)), None)
             if blown_up is not None:
-                error = np.full(len(self._rk4_chain.dofs), np.inf)
+                error = np.full(len(chain.dofs), np.inf)
             else:
                 dt_dv = self.settings.dt_s * np.abs(coarse[1] - fine[1])
                 error = np.maximum(np.abs(coarse[0] - fine[0]), dt_dv)
@@ -391,7 +389,7 @@ class SoftJointSolver:
             if 2 * self.rk4_substeps > self.settings.rk4_max_substeps:
                 what = (f"local error {error.max():.2g} rad past the tolerance {tolerance:g}"
                         if blown_up is None else f"step blew up ({blown_up.reason})")
-                joint = self._rk4_chain.names[int(np.argmax(error))] if blown_up is None else blown_up.joint
+                joint = chain.names[int(np.argmax(error))] if blown_up is None else blown_up.joint
                 raise Diverged(
                     f"rk4 {what} at {self.rk4_substeps} substeps per step; twice that is past the "
                     f"most allowed ({self.settings.rk4_max_substeps})", self.time_s, joint)
@@ -402,7 +400,7 @@ class SoftJointSolver:
             self.rk4_substeps //= 2
         return fine
 
-    def _exponential_rk4_substep(self, full_q, full_v, q, v, rest, h):
+    def _exponential_rk4_substep(self, chain: _Rk4Chain, full_q, full_v, q, v, rest, h):
         """One substep of length ``h`` from (q, v); also M and bias at its start.
 
         The chain is written exactly as y' = G(y) [y; 1], G holding the springs, dampers and
@@ -415,22 +413,22 @@ class SoftJointSolver:
         """
         n = len(q)
         y0 = np.append(np.concatenate([q, v]), 1.0)
-        g1, mass, bias = self._generator(full_q, full_v, y0[:-1], rest)
+        g1, mass, bias = self._generator(chain, full_q, full_v, y0[:-1], rest)
         scale = _balancing_scale(g1)  # the stage generators differ little: one balancing serves all
         y2 = _expm_action(0.5 * h * g1, scale, y0)
-        g2 = self._generator(full_q, full_v, y2[:-1], rest)[0]
+        g2 = self._generator(chain, full_q, full_v, y2[:-1], rest)[0]
         y3 = _expm_action(0.5 * h * g2, scale, y0)
-        g3 = self._generator(full_q, full_v, y3[:-1], rest)[0]
+        g3 = self._generator(chain, full_q, full_v, y3[:-1], rest)[0]
         y4 = _expm_action(0.5 * h * (2.0 * g3 - g1), scale, y2)
-        g4 = self._generator(full_q, full_v, y4[:-1], rest)[0]
+        g4 = self._generator(chain, full_q, full_v, y4[:-1], rest)[0]
         y1 = _expm_action(h * (g1 / 4 + g2 / 6 + g3 / 6 - g4 / 12), scale, y0)
         y1 = _expm_action(h * (-g1 / 12 + g2 / 6 + g3 / 6 + g4 / 4), scale, y1)
         return y1[:n], y1[n:2 * n], mass, bias
 
-    def _generator(self, full_q, full_v, y, rest):
-        """G with y' = G [y; 1] at the state y = (q, v) of the soft DOFs rk4 integrates (whole
-        fingers: the other fingers' motion does not enter theirs), the arm held still; M, bias."""
-        chain = self._rk4_chain
+    def _generator(self, chain: _Rk4Chain, full_q, full_v, y, rest):
+        """G with y' = G [y; 1] at the state y = (q, v) of ``chain``, the soft DOFs rk4
+        integrates (whole fingers: the other fingers' motion does not enter theirs), the arm
+        held still; M, bias."""
         n = len(chain.dofs)
         q, v = y[:n], y[n:]
         full_q = full_q.copy()
@@ -610,6 +608,9 @@ class SoftJointSolver:
 
 _STABLE_SCALES: dict[bytes, tuple[float, np.ndarray]] = {}
 """_stable_inertia_scale's answers in this process, by the exact bytes of its inputs."""
+STABLE_SCALES_KEPT = 64
+"""How many answers a process keeps (a few kB each): a sweep over many fingers in one worker
+forgets its oldest instead of growing."""
 
 
 def _stable_inertia_scale(mass, rot, stiffness, damping, dt):
@@ -618,6 +619,8 @@ def _stable_inertia_scale(mass, rot, stiffness, damping, dt):
     inputs = [np.asarray(x, dtype=float) for x in (mass, rot, stiffness, damping, [dt])]
     key = b"".join(str(x.shape).encode() + x.tobytes() for x in inputs)
     if key not in _STABLE_SCALES:
+        if len(_STABLE_SCALES) >= STABLE_SCALES_KEPT:
+            del _STABLE_SCALES[next(iter(_STABLE_SCALES))]  # the oldest: dicts keep insertion order
         _STABLE_SCALES[key] = _search_stable_inertia_scale(mass, rot, stiffness, damping, dt)
     scale, damping_matrix = _STABLE_SCALES[key]
     return scale, damping_matrix.copy()

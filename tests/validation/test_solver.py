@@ -129,7 +129,8 @@ def _reference_trajectory(duration_s: float) -> np.ndarray:
         full_q, full_v = solver._full_state()
         rest = solver.channels.rest_angles()
         y0 = np.concatenate([solver.q, solver.v])
-        solution = solve_ivp(lambda t, y: solver._generator(full_q, full_v, y, rest)[0][:-1]
+        chain = solver._rk4_chain_of(np.arange(len(solver.q)))
+        solution = solve_ivp(lambda t, y: solver._generator(chain, full_q, full_v, y, rest)[0][:-1]
                              @ np.append(y, 1.0),
                              (0.0, duration_s), y0, method="DOP853", rtol=1e-12, atol=1e-14)
         return solution.y[: len(solver.q), -1]
@@ -363,7 +364,8 @@ def test_rk4_exponential_action_equals_the_dense_exponential(segments, damping_r
         solver = rig.solver
         full_q, full_v = solver._full_state()
         y = np.append(np.concatenate([solver.q, solver.v]), 1.0)
-        generator = solver._generator(full_q, full_v, y[:-1], solver.channels.rest_angles() + 0.3)[0]
+        chain = solver._rk4_chain_of(np.arange(len(solver.q)))
+        generator = solver._generator(chain, full_q, full_v, y[:-1], solver.channels.rest_angles() + 0.3)[0]
         h = solver.settings.dt_s / solver.rk4_substeps
     y = np.random.default_rng(0).normal(size=len(y))
     y[-1] = 1.0
@@ -394,3 +396,22 @@ def test_rk4_finger_takes_the_scaled_inertia_while_it_touches_and_its_own_once_f
         free = np.array(p.getDynamicsInfo(rig.body, link, physicsClientId=rig.client)[2])
         assert free == pytest.approx(loaded)
         assert rig.tip_angle_rad() == pytest.approx(float(rig.solver.channels.tip_angles_rad()[0]), abs=0.05)
+
+
+def test_remembered_inertia_scales_equal_the_search_and_stay_bounded(monkeypatch):
+    """The scaled scheme's inertia factor is remembered per finger and step, and a process
+    running many fingers keeps only the latest few answers."""
+    from softsim.physics import solver as solver_module
+
+    monkeypatch.setattr(solver_module, "_STABLE_SCALES", {})
+    mass = np.array([[2e-6, 5e-7], [5e-7, 1e-6]])
+    rot = np.diag([1e-7, 1e-7])
+    stiffness = np.array([0.3, 0.2])
+    damping = np.array([1e-4, 1e-4])
+    for k in range(solver_module.STABLE_SCALES_KEPT + 5):
+        dt = 1 / (200 + k)
+        scale, c = solver_module._stable_inertia_scale(mass, rot, stiffness, damping, dt)
+        expected_scale, expected_c = solver_module._search_stable_inertia_scale(mass, rot, stiffness, damping, dt)
+        assert scale == expected_scale and np.array_equal(c, expected_c)
+        assert len(solver_module._STABLE_SCALES) <= solver_module.STABLE_SCALES_KEPT
+    assert scale > 1.0  # the stiff light chain needs scaling at these steps
