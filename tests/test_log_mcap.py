@@ -36,7 +36,7 @@ from softsim.physics.solver import SoftJointSolver, SolverSettings
 from softsim.task.observer import SceneView, TrialInfo
 from softsim.world.box import Box, BoxSpec
 from softsim.world.conveyor import Conveyor, ConveyorSpec
-from softsim.world.mesh_import import silenced_stdout
+from softsim.quiet_output import STDOUT_FD, silenced
 from softsim.world.objects import load_library, spawn
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,7 +52,7 @@ def build_scene(urdf_dir: Path, integrator: str = "scaled") -> SceneView:
     client = p.connect(p.DIRECT)
     p.setGravity(0, 0, -9.81, physicsClientId=client)
     p.setTimeStep(DT_S, physicsClientId=client)
-    with silenced_stdout():
+    with silenced(STDOUT_FD):
         robot = p.loadURDF(str(urdf), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
                            physicsClientId=client)
     table = build_table(client, robot, compiled.soft_joints, compiled.channels)

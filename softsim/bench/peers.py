@@ -38,7 +38,7 @@ from softsim.bench.measurements import deflection
 from softsim.bench.rig import FingerModel, FingerRig
 from softsim.description.soft_tags import read_soft_tags
 from softsim.physics import references
-from softsim.physics.engine import silenced_stdout
+from softsim.quiet_output import STDOUT_FD, silenced
 from softsim.physics.guard import Diverged, GuardLimits
 from softsim.physics.solver import SolverSettings
 
@@ -387,7 +387,7 @@ def deformable_peer(model: FingerModel, config: PeerConfig) -> PeerResult:
             p.resetSimulation(p.RESET_USE_DEFORMABLE_WORLD, physicsClientId=client)
             p.setGravity(0.0, -GRAVITY_M_S2, 0.0, physicsClientId=client)
             p.setTimeStep(config.deformable_dt_s, physicsClientId=client)
-            with silenced_stdout():
+            with silenced(STDOUT_FD):
                 body = p.loadSoftBody(
                     str(path), basePosition=[0, 0, 0], mass=model.mass_per_length_kg_m * model.length_m,
                     useNeoHookean=1, NeoHookeanMu=young / (2 * (1 + nu)),

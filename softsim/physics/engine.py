@@ -1,20 +1,16 @@
-"""Access to pybullet: new physics clients, keeping its C output off stdout, and its broadphase
-margin.
+"""Access to pybullet: new physics clients and their broadphase margin.
 
-pybullet writes from C straight to file descriptor 1 (b3 warnings when loading, V-HACD's log),
-which would corrupt machine-readable output on stdout: such calls go through
-:func:`silenced_stdout`. Every client softsim opens goes through :func:`connect`, which also
-sets Bullet's broadphase margin (:data:`BROADPHASE_MARGIN_M`, :func:`use_broadphase_margin`).
+Every client softsim opens goes through :func:`connect`, which also sets Bullet's broadphase
+margin (:data:`BROADPHASE_MARGIN_M`, :func:`use_broadphase_margin`). pybullet's own C output
+(its banner, b3 warnings, V-HACD's log) is kept off softsim's streams by
+:mod:`softsim.quiet_output`.
 """
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import functools
 import os
-import sys
-from typing import Iterator
 
 import numpy as np
 import pybullet as p
@@ -38,28 +34,6 @@ not (docs/speed.md, change 16)."""
 
 _ELF64_SYMBOL = np.dtype([("name", "<u4"), ("info", "u1"), ("other", "u1"), ("section", "<u2"),
                           ("value", "<u8"), ("size", "<u8")])
-
-
-@contextlib.contextmanager
-def silenced_stdout() -> Iterator[None]:
-    """Redirect file descriptor 1 to /dev/null, so C code cannot write to stdout.
-
-    Python's and C's stdout buffers are flushed before and after, so nothing written before the
-    block leaks into /dev/null and nothing written inside leaks out later.
-    """
-    sys.stdout.flush()
-    libc = ctypes.CDLL(None)
-    libc.fflush(None)
-    saved_fd = os.dup(1)
-    devnull_fd = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull_fd, 1)
-        yield
-    finally:
-        libc.fflush(None)
-        os.dup2(saved_fd, 1)
-        os.close(saved_fd)
-        os.close(devnull_fd)
 
 
 def connect() -> int:

@@ -31,7 +31,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from softsim.errors import Location, SoftsimError
-from softsim.physics.engine import silenced_stdout
+from softsim.quiet_output import STDOUT_FD, silenced
 
 CACHE_DIR_ENV_VAR = "SOFTSIM_CACHE_DIR"
 """Environment variable that overrides the mesh cache directory."""
@@ -93,7 +93,7 @@ def run_vhacd(mesh: trimesh.Trimesh, settings: VhacdSettings = VhacdSettings()) 
         log_path = Path(work_dir) / "vhacd.log"
         source_path.write_text(trimesh.exchange.obj.export_obj(mesh, include_normals=False,
                                                               include_texture=False))
-        with silenced_stdout():
+        with silenced(STDOUT_FD):
             p.vhacd(str(source_path), str(result_path), str(log_path),
                     resolution=settings.resolution, concavity=settings.concavity,
                     maxNumVerticesPerCH=settings.max_vertices_per_hull,

@@ -24,7 +24,8 @@ import pybullet as p
 import pybullet_data
 
 from softsim.errors import Location, SoftsimError
-from softsim.physics.engine import connect, silenced_stdout
+from softsim.physics.engine import connect
+from softsim.quiet_output import STDOUT_FD, silenced
 
 LIBRARY_DIR = Path(__file__).resolve().parent.parent / "data" / "objects"
 """Where the shipped objects live: one folder per object with its URDF, meshes and spec.json
@@ -176,7 +177,7 @@ def spawn(physics_client: int, spec: ObjectSpec, position: Sequence[float], yaw_
                                           spec.rest_orientation_xyzw, physicsClientId=physics_client)
     flags = p.URDF_USE_INERTIA_FROM_FILE if spec.inertia_from_file else 0
     try:
-        with silenced_stdout():
+        with silenced(STDOUT_FD):
             body_id = p.loadURDF(str(spec.urdf_path), base_position, orientation, flags=flags,
                                  physicsClientId=physics_client)
     except p.error as error:
@@ -232,7 +233,7 @@ def _probe_urdf(urdf_path: Path, rest_rpy_rad: Sequence[float]) -> ObjectSpec:
     probe_client = connect()
     try:
         try:
-            with silenced_stdout():
+            with silenced(STDOUT_FD):
                 body_id = p.loadURDF(str(urdf_path), (0, 0, 0), rest_orientation,
                                      physicsClientId=probe_client)
         except p.error as error:

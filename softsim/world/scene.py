@@ -42,7 +42,7 @@ from softsim.description.fixed_frames import CarriedFrame, carried_frames
 from softsim.description.model import CylinderPalm, FingerLayout, check_description, load_description
 from softsim.errors import SoftsimError
 from softsim.physics.engine import connect as new_client
-from softsim.physics.engine import silenced_stdout
+from softsim.quiet_output import STDOUT_FD, silenced
 from softsim.physics.soft_joints import build_table, joint_indices_by_name, link_indices_by_name
 from softsim.physics.solver import SoftJointSolver, SolverSettings
 from softsim.task.observer import SceneView
@@ -131,7 +131,7 @@ def _load_urdf(client: int, urdf_text: str, base_xyz_m) -> int:
     path = Path(tempfile.gettempdir()) / f"softsim-robot-{digest}.urdf"
     if not path.is_file():
         write_atomically(path, urdf_text.encode())
-    with silenced_stdout():
+    with silenced(STDOUT_FD):
         return p.loadURDF(str(path), list(base_xyz_m), useFixedBase=True,
                           flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_MERGE_FIXED_LINKS, physicsClientId=client)
 
