@@ -55,8 +55,10 @@ def test_report_of_a_minimal_folder_with_baseline_and_bench(tmp_path):
     write_trials(results / "rigid", {"dwarf": ["dropped", "success", "dropped"], "tap": ["missed"] * 3})
     bench = tmp_path / "bench"
     bench.mkdir()
-    (bench / "frequency.csv").write_text("integrator,dt_s,error_percent,wall_s\nscaled,0.004166,48.0,0.5\n"
-                                         "rk4,0.004166,-0.03,2.0\n")
+    (bench / "tradeoff.csv").write_text(
+        "integrator,dt_s,substeps,segments,worst_error_percent,wall_s_per_sim_s,pareto\n"
+        "scaled,0.004166,1,10,48.0,0.01,True\nrk4,0.004166,1,10,0.2,1.2,True\n")
+    (bench / "peers.csv").write_text("peer,real_time_factor\nMuJoCo,500\n")  # an old CSV: no error column
     (bench / "unrelated.csv").write_text("a,b\n1,2\n")
     files = build_report(results, markdown=True, bench_dir=bench)
     names = {path.name for path in files.images}
@@ -146,3 +148,18 @@ def test_default_report_renders_in_headless_chromium(default_report, tmp_path):
     console = [line for line in (dom.stderr + shot.stderr).splitlines()
                if "CONSOLE" in line or "Failed to load resource" in line or "net::ERR" in line]
     assert not console, console
+
+
+def test_tradeoff_figure_has_a_panel_per_bench_table_that_can_show_the_trade():
+    from softsim.report.figures import tradeoff_figure
+
+    finger = [{"integrator": "scaled", "dt_s": "0.004166", "substeps": "2", "segments": "10",
+               "worst_error_percent": "37.0", "wall_s_per_sim_s": "0.018", "pareto": "True"}]
+    task = [{"integrator": "rk4", "dt_s": "0.004166", "substeps": "1", "solver_iterations": "10",
+             "friction_anchor": "True", "trials": "15", "successes": "15", "real_time_factor": "1.5"}]
+    figure = tradeoff_figure({"tradeoff": finger, "tradeoff_task": task, "peers": [{"peer": "MuJoCo"}]})
+    axes = figure.get_axes()
+    assert [a.get_title().split(" (")[0] for a in axes] == ["finger", "task"]  # peers lacks its columns
+    assert axes[0].get_xscale() == "log" and axes[0].texts[0].get_text() == "scaled 1/240 s x2, 10 seg"
+    assert axes[1].lines[0].get_ydata()[0] == 100.0
+    assert tradeoff_figure({"unrelated": [{"a": "1"}]}) is None

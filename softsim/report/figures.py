@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import math
 import textwrap
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import matplotlib
 
@@ -22,8 +24,6 @@ from softsim.report.statistics import OUTCOMES, ObjectSuccess  # noqa: E402
 
 OUTCOME_COLOURS = {"success": "#2ca02c", "dropped": "#ff7f0e", "missed": "#7f7f7f", "misplaced": "#bcbd22",
                    "diverged": "#d62728", "error": "#9467bd"}
-SPEED_COLUMNS = ("real_time_factor", "steps_per_s", "wall_s")
-ERROR_SUFFIX = "error_percent"
 
 
 def success_figure(tables: dict[str, list[ObjectSuccess]]) -> Figure:
@@ -42,10 +42,13 @@ def success_figure(tables: dict[str, list[ObjectSuccess]]) -> Figure:
         axes.bar(x, rate, width, label=gripper)
         yerr = np.maximum(0.0, [rate - low, high - rate])
         axes.errorbar(x, rate, yerr=yerr, fmt="none", ecolor="black", capsize=3)
+        for xi, top, row in zip(x, high, rows):  # the counts over each interval: a 0 % bar shows none
+            if row:
+                axes.text(xi, top + 1.0, f"{row.successes}/{row.trials}", ha="center", va="bottom", fontsize=7)
     axes.set_xticks(np.arange(len(objects)), objects)
-    axes.set_ylim(0, 105)
+    axes.set_ylim(0, 108)
     axes.set_ylabel("success rate (%), 95 % Wilson interval")
-    axes.legend(loc="lower right")
+    figure.legend(loc="outside upper center", ncols=max(1, len(tables)))  # clear of every bar
     return figure
 
 
@@ -125,37 +128,96 @@ def snapshot_strip(frames: list[Frame]) -> Figure:
     return figure
 
 
-def tradeoff_figure(bench: dict[str, list[dict[str, str]]]) -> Figure | None:
-    """Error against speed for every bench table that has both (None when none has).
+@dataclass(frozen=True)
+class TradeoffPanel:
+    """How one bench table shows the trade: speed (real-time factor) across, accuracy up."""
 
-    Speed is the first of ``SPEED_COLUMNS`` a table has; error every column ending in
-    ``error_percent`` (absolute value, log scale). Points are labelled by integrator and step.
-    """
-    series = []
-    for name, rows in bench.items():
-        if not rows:
-            continue
-        speed = next((c for c in SPEED_COLUMNS if c in rows[0]), None)
-        errors = [c for c in rows[0] if c.endswith(ERROR_SUFFIX)]
-        for error in errors if speed else []:
-            points = [(_number(r[speed]), abs(_number(r[error])), _point_label(r)) for r in rows]
-            points = [pt for pt in points if math.isfinite(pt[0]) and math.isfinite(pt[1])]
-            if points:
-                series.append((f"{name}: {error}", speed, points))
-    if not series:
+    table: str  # the CSV's file stem under the bench folder
+    title: str
+    speed: Callable[[dict[str, str]], float]  # real-time factor: simulated s per wall s
+    value: Callable[[dict[str, str]], float]
+    value_label: str
+    log_value: bool
+    point: Callable[[dict[str, str]], str]
+
+
+def _step(row: dict[str, str]) -> str:
+    """A row's integrator, step and substeps, e.g. "scaled 1/240 s x2"."""
+    dt = _number(row.get("dt_s", ""))
+    step = f"1/{round(1 / dt)} s" if dt > 0 else ""
+    substeps = row.get("substeps", "1")
+    return " ".join(part for part in (row.get("integrator", ""), step, "" if substeps == "1" else f"x{substeps}")
+                    if part)
+
+
+LABEL_OFFSETS_PT = (3, -9, 10, -16)
+"""Vertical offsets (points) that neighbouring labels of a trade-off panel take in turn."""
+
+TRADEOFF_PANELS = (
+    TradeoffPanel("tradeoff", "finger (softsim bench tradeoff): worst error against the references",
+                  lambda r: 1.0 / _number(r["wall_s_per_sim_s"]), lambda r: abs(_number(r["worst_error_percent"])),
+                  "worst |error| (%)", True, lambda r: f"{_step(r)}, {r['segments']} seg"),
+    TradeoffPanel("tradeoff_task", "task (softsim bench tradeoff --task): success",
+                  lambda r: _number(r["real_time_factor"]),
+                  lambda r: 100.0 * _number(r["successes"]) / _number(r["trials"]), "success (%)", False,
+                  lambda r: f"{_step(r)}, {r['solver_iterations']} it"
+                            + ("" if r["friction_anchor"] == "True" else ", no anchor")),
+    TradeoffPanel("peers", "peers (softsim bench peers): tip error on the same finger",
+                  lambda r: _number(r["real_time_factor"]), lambda r: abs(_number(r["tip_error_percent_L"])),
+                  "tip |error| (% of L)", True, lambda r: f"{r['peer']} ({r['load']})"),
+)
+
+
+def tradeoff_figure(bench: dict[str, list[dict[str, str]]]) -> Figure | None:
+    """One panel per bench table of :data:`TRADEOFF_PANELS` found in ``bench`` (None when none
+    is): accuracy against the real-time factor on a log axis, faster to the right; each point
+    labelled by its setting, the rows the bench marks ``pareto`` ringed."""
+    panels = []
+    for panel in TRADEOFF_PANELS:
+        points = [(_cell(panel.speed, r), _cell(panel.value, r), _label(panel.point, r), r.get("pareto") == "True")
+                  for r in bench.get(panel.table, [])]
+        points = [pt for pt in points if math.isfinite(pt[0]) and pt[0] > 0 and math.isfinite(pt[1])]
+        if points:
+            panels.append((panel, points))
+    if not panels:
         return None
-    figure = Figure(figsize=(7, 4.5), layout="constrained")
-    axes = figure.add_subplot()
-    for label, speed, points in series:
-        x, y, names = zip(*points)
-        axes.plot(x, np.maximum(y, 1e-6), "o", label=label)
-        for xi, yi, text in zip(x, y, names):
-            axes.annotate(text, (xi, max(yi, 1e-6)), fontsize=6, xytext=(3, 3), textcoords="offset points")
-    axes.set_xlabel(" / ".join(dict.fromkeys(s for _, s, _ in series)) + " (faster to the right; wall_s: left)")
-    axes.set_ylabel("|error| (%)")
-    axes.set_yscale("log")
-    axes.legend(fontsize=7)
+    figure = Figure(figsize=(7, 3.6 * len(panels)), layout="constrained")
+    for axes, (panel, points) in zip(figure.subplots(len(panels), 1, squeeze=False)[:, 0], panels):
+        for k, (x, y, text, on_front) in enumerate(sorted(points)):
+            y = max(y, 1e-6) if panel.log_value else y
+            axes.plot(x, y, "o", color="tab:blue", markersize=4)
+            if on_front:
+                axes.plot(x, y, "o", markersize=10, markerfacecolor="none", markeredgecolor="tab:red")
+            # neighbours' labels take turns above and below, so close settings stay readable
+            axes.annotate(text, (x, y), fontsize=6, xytext=(3, LABEL_OFFSETS_PT[k % len(LABEL_OFFSETS_PT)]),
+                          textcoords="offset points")
+        axes.set_xscale("log")
+        if panel.log_value:
+            axes.set_yscale("log")
+        axes.set_title(panel.title, fontsize=9)
+        axes.set_xlabel("real-time factor (simulated s per wall s; faster to the right)")
+        axes.set_ylabel(panel.value_label)
+        if any(pt[3] for pt in points):
+            axes.plot([], [], "o", markersize=10, markerfacecolor="none", markeredgecolor="tab:red",
+                      label="on the Pareto front")
+            axes.legend(fontsize=7)
     return figure
+
+
+def _cell(column: Callable[[dict[str, str]], float], row: dict[str, str]) -> float:
+    """A panel's number from a row; NaN where the row lacks it (an old or partial CSV)."""
+    try:
+        return float(column(row))
+    except (KeyError, ZeroDivisionError, TypeError, ValueError):
+        return math.nan
+
+
+def _label(point: Callable[[dict[str, str]], str], row: dict[str, str]) -> str:
+    """A point's label from a row; empty where the row lacks a column it names."""
+    try:
+        return point(row)
+    except KeyError:
+        return ""
 
 
 def _number(text: str) -> float:
@@ -163,11 +225,3 @@ def _number(text: str) -> float:
         return float(text)
     except (TypeError, ValueError):
         return math.nan
-
-
-def _point_label(row: dict[str, str]) -> str:
-    parts = [row.get("integrator", "")]
-    if row.get("dt_s"):
-        dt = _number(row["dt_s"])
-        parts.append(f"1/{round(1 / dt)} s" if dt > 0 else row["dt_s"])
-    return " ".join(part for part in parts if part)
