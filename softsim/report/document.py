@@ -219,7 +219,8 @@ def _tradeoff_section(bench_dir: Path, out: Path, written: list[Path]) -> Sectio
     if figure is None:
         section.text.append(f"No bench results with speed and error columns in {bench_dir} (run softsim bench).")
         return section
-    section.text.append(f"From {bench_dir}: " + ", ".join(f"{name}.csv" for name in tables) + ".")
+    shown = [panel.table for panel in figures.TRADEOFF_PANELS if tables.get(panel.table)]
+    section.text.append(f"From {bench_dir}: " + ", ".join(f"{name}.csv" for name in shown) + ".")
     section.images.append(_save(figure, out / "report_tradeoff.png", written, "speed and accuracy trade-off"))
     return section
 
