@@ -199,6 +199,9 @@ def test_report_shows_what_the_scene_requires(reference):
     assert result.exit_code == 0, result.output
     text = (reference / "report.md").read_text()
     assert "## Sweep" in text and "What the scene requires: description.gripper.fingers.template.segments = 3" in text
+    # scaled inertia slows a finer chain more: the report says the finest point is no dynamic reference
+    assert 0.0 < rows[1].first_mode_ratio < rows[0].first_mode_ratio < 0.9
+    assert "Caution: the finest point is no reference for the fingers' dynamics" in text
 
 
 @pytest.mark.parametrize("name", ["sweep_segments.yaml", "sweep_pressure.yaml", "sweep_contact.yaml"])

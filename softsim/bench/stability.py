@@ -125,7 +125,7 @@ def run_cell(description: Path, integrator: str, cell: Cell, duration_s: float =
                 if k >= 3 * steps // 4:
                     angles.append(rig.tip_angle_rad())
             error_deg = math.degrees(abs(float(np.mean(angles)) - target))
-            true_hz = _true_first_frequency_hz(model)
+            true_hz = float(solver.true_first_frequency_hz[0])
             ratio = float(solver.first_frequency_hz[0]) / true_hz
             settles = cell.damping_ratio * 2 * math.pi * true_hz * duration_s > 8.0
             if abs(ratio - 1.0) > 0.1:
@@ -152,12 +152,6 @@ def cell_model(description: Path, cell: Cell):
 
 class _NotRun(Exception):
     """A cell past the substep budget."""
-
-
-def _true_first_frequency_hz(model) -> float:
-    """The chain's own first frequency (true inertia), from the rk4 solver's linearisation."""
-    with FingerRig(model, SolverSettings(integrator="rk4")) as rig:
-        return float(rig.solver.first_frequency_hz[0])
 
 
 def run_grid(description: Path, integrators=INTEGRATORS, duration_s: float = 3.0,

@@ -10,7 +10,8 @@ how they are integrated. Integrators (``SolverSettings.integrator``):
   (``w_max dt <= 1`` and a spectral radius of the step <= 1). pybullet's own contact then
   balances the true elastic force, so grasps get friction that scales with the real normal
   force. Statics are exact (inertia does not enter them); dynamics are slowed (the first
-  bending frequency falls, stated by ``first_frequency_hz``).
+  bending frequency falls, stated by ``first_frequency_hz`` against the chain's own
+  ``true_first_frequency_hz``).
 - ``implicit``: linearly implicit Euler in the solver's own system, (M + h C + h^2 K) dv = h f,
   contact-aware: each contact of a finger link (from the last step's collision query, its
   distance corrected by h Jn v) is a penalty row along its normal inside that solve, with an
@@ -150,6 +151,7 @@ class SoftJointSolver:
         p.setPhysicsEngineParameter(fixedTimeStep=self.physics_dt_s, physicsClientId=physics_client)
         self.stiffness = table.stiffness
         mass = self._soft_mass_matrix()
+        self.true_first_frequency_hz = _first_frequencies_hz(mass, table)  # Hz, the chain's own
         self.inertia_scale = np.ones(len(table.fingers))
         self.damping = np.diag(table.damping)  # N m s/rad, a matrix: scaled adds a mass part
         if settings.integrator in ("scaled", "rk4"):

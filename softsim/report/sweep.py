@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 from matplotlib.figure import Figure  # noqa: E402
@@ -27,6 +28,8 @@ from softsim.sweep import ALL_OBJECTS, SWEEP_YAML  # noqa: E402
 FIDELITY_FIELDS = ("segments",)
 """Last parts of field paths whose larger values are finer models."""
 SECTION_TITLE = "Sweep: success and cost per point"
+FAITHFUL_FIRST_MODE = 0.9
+"""Below this first-mode ratio (modelled / true) the fingers' dynamics are visibly slowed."""
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,7 @@ class SweepRow:
     ci_low: float
     ci_high: float
     median_wall_time_s: float
+    first_mode_ratio: float  # median over the point's trials; NaN for folders from before the column
 
     @property
     def value(self) -> Any:
@@ -71,6 +75,7 @@ def read_sweep_results(folder: str | Path) -> SweepResults | None:
         return None
     sweep = YAML(typ="safe", pure=True).load((folder / SWEEP_YAML).read_text(encoding="utf-8"))
     values = {p["point"]: tuple(p["values"]) for p in sweep["points"]}
+    first_mode = _median_per_point(folder / "trials.csv", "first_mode_ratio")
     rows = []
     for row in read_csv_rows(folder / "summary.csv", required=("point", "object", "trials", "successes")):
         if row["object"] != ALL_OBJECTS:
@@ -78,7 +83,7 @@ def read_sweep_results(folder: str | Path) -> SweepResults | None:
         number = int(row["point"])
         rows.append(SweepRow(number, values[number], int(row["trials"]), int(row["successes"]),
                              _number(row["success_rate"]), _number(row["ci_low"]), _number(row["ci_high"]),
-                             _number(row["median_wall_time_s"])))
+                             _number(row["median_wall_time_s"]), first_mode.get(number, math.nan)))
     parameters = sweep["parameters"]
     return SweepResults(sweep["name"], tuple(p["column"] for p in parameters), tuple(p["path"] for p in parameters),
                         tuple(rows))
@@ -86,6 +91,17 @@ def read_sweep_results(folder: str | Path) -> SweepResults | None:
 
 def _number(text: str) -> float:
     return float(text) if text else math.nan
+
+
+def _median_per_point(trials_csv: Path, column: str) -> dict[int, float]:
+    """The median of ``column`` over each point's trials (empty when the file or column is missing)."""
+    if not trials_csv.is_file():
+        return {}
+    by_point: dict[int, list[float]] = {}
+    for row in read_csv_rows(trials_csv, required=("point",)):
+        if row.get(column):
+            by_point.setdefault(int(row["point"]), []).append(float(row[column]))
+    return {point: float(np.median(values)) for point, values in by_point.items()}
 
 
 def requirement(rows: tuple[SweepRow, ...]) -> SweepRow | None:
@@ -113,14 +129,24 @@ def section_text(results: SweepResults) -> list[str]:
                     f"{needed.median_wall_time_s:.2f} s per trial against {finest.median_wall_time_s:.2f} s "
                     f"({speed_up:.1f}x faster). With few trials per point the intervals are wide: "
                     "this is an upper bound on the fidelity needed, not a proof that less would do.")
+        if finest.first_mode_ratio < FAITHFUL_FIRST_MODE:
+            coarsest = min(results.rows, key=lambda r: r.value)
+            text.append(f"Caution: the finest point is no reference for the fingers' dynamics. Its fingers bend at "
+                        f"{finest.first_mode_ratio:.2f}x their chain's own first frequency ({coarsest.first_mode_ratio:.2f}x "
+                        f"at {coarsest.value}; first_mode_ratio in trials.csv): the scaled integrator inflates "
+                        "the segments' inertia to stay stable at its step, the more the finer the chain, so a finer "
+                        "finger is closer in statics but closes and settles more slowly. Where timing decides the "
+                        "outcome, sweep with robot.integrator: rk4 (true inertia in free motion) or more substeps.")
     return text
 
 
 def section_table(results: SweepResults) -> tuple[list[str], list[list[str]]]:
     """Header and rows: point, parameter values, successes / trials, rate (95 % CI), wall time per trial."""
-    header = ["point", *results.columns, "successes / trials", "rate (95 % CI)", "median wall time per trial (s)"]
+    header = ["point", *results.columns, "successes / trials", "rate (95 % CI)", "median wall time per trial (s)",
+              "first mode (x true)"]
     rows = [[str(r.point), *(str(v) for v in r.values), f"{r.successes} / {r.trials}",
-             f"{100 * r.rate:.0f} % ({100 * r.ci_low:.0f}-{100 * r.ci_high:.0f} %)", f"{r.median_wall_time_s:.2f}"]
+             f"{100 * r.rate:.0f} % ({100 * r.ci_low:.0f}-{100 * r.ci_high:.0f} %)", f"{r.median_wall_time_s:.2f}",
+             f"{r.first_mode_ratio:.2f}" if math.isfinite(r.first_mode_ratio) else "-"]
             for r in results.rows]
     return header, rows
 

@@ -85,6 +85,7 @@ class TrialResult:
     place_error_m: float
     peak_contact_force_n: float
     peak_inner_torque_nm: float
+    first_mode_ratio: float  # fingers' first bending mode as modelled / their chain's own (scaled < 1)
     sim_time_s: float
     wall_time_s: float
     lateral_offset_m: float
@@ -194,6 +195,7 @@ def run_trial(scenario, spec: TrialSpec, observers=(), plan: ArmPlan | None = No
         plan = plan if plan is not None else plan_for(scenario, spec.object_index)
         timeline = _Timeline(scenario, plan, draw, dt)
         solver = scene.start(plan.start_rad, scenario.robot.solver_settings())
+        record.first_mode_ratio = float(np.mean(solver.first_frequency_hz / solver.true_first_frequency_hz))
         belt = scenario.world.conveyor
         scene.add_object(obj, scenario.schedule.start_distance_m + draw.along_offset_m, draw.lateral_offset_m,
                          math.atan2(belt.direction_xy[1], belt.direction_xy[0]) + entry.yaw_rad + draw.yaw_offset_rad,
@@ -310,6 +312,7 @@ class _Record:
     sim_time_s: float = 0.0
     grasp_time_s: float = math.nan
     pressure_pa: float = math.nan
+    first_mode_ratio: float = math.nan
     held_offset: np.ndarray | None = None
 
 
@@ -392,7 +395,8 @@ def _result(spec: TrialSpec, outcome: str, reason: str, record: _Record, draw: T
         trial=spec.trial, object=spec.object_name, seed=spec.seed, outcome=outcome,
         reason=reason.replace("\n", " "), grasp_time_s=record.grasp_time_s, lift_height_m=lift,
         slip_m=record.slip_m, place_error_m=record.place_error_m, peak_contact_force_n=record.peak_force_n,
-        peak_inner_torque_nm=record.peak_torque_nm, sim_time_s=record.sim_time_s, wall_time_s=wall_time_s,
+        peak_inner_torque_nm=record.peak_torque_nm, first_mode_ratio=record.first_mode_ratio,
+        sim_time_s=record.sim_time_s, wall_time_s=wall_time_s,
         lateral_offset_m=draw.lateral_offset_m if draw else nan,
         yaw_offset_rad=draw.yaw_offset_rad if draw else nan,
         mass_kg=draw.mass_kg if draw else nan, friction=draw.friction if draw else nan,
