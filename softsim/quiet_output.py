@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import importlib.abc
-import importlib.machinery
+import importlib.util
 import os
 import sys
 from typing import Iterator
@@ -75,7 +75,7 @@ class _QuietPybulletFinder(importlib.abc.MetaPathFinder):
         if name != "pybullet":
             return None
         sys.meta_path.remove(self)  # once: later imports find the module already loaded
-        spec = importlib.machinery.PathFinder.find_spec(name, path)
+        spec = importlib.util.find_spec(name)  # as the remaining finders would find it
         if spec is not None and spec.loader is not None:
             spec.loader = _QuietLoader(spec.loader)
         return spec
