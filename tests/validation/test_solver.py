@@ -374,6 +374,30 @@ def test_rk4_exponential_action_equals_the_dense_exponential(segments, damping_r
     assert np.abs(got - expected).max() <= 1e-9 * np.abs(expected).max()
 
 
+def test_rk4_exponential_by_finger_equals_the_whole_chains():
+    """The fingers share no mass-matrix, bias or spring entry, so one finger's block at a time
+    gives the whole chain's exponential (the gripper's two fingers at once)."""
+    from softsim.physics.solver import _balancing_scale, _expm_action, _expm_action_by_finger
+
+    gripper = gripper_model(DESCRIPTION.parent / "two_finger_dh.yaml")
+    with FingerRig(gripper, SolverSettings(integrator="rk4")) as rig:
+        solver = rig.solver
+        solver.channels.set_pressure([20e3] * len(solver.channels.max_pressure_pa))
+        chain = solver._rk4_chain_of(np.arange(len(solver.q)))
+        full_q, full_v = solver._full_state()
+        y = np.append(np.concatenate([solver.q + 0.1, solver.v - 0.2]), 1.0)
+        generator = solver._generator(chain, full_q, full_v, y[:-1], solver.channels.rest_angles())[0]
+    assert len(chain.blocks) == 2
+    for finger, other in ((0, 1), (1, 0)):  # no entry couples the two fingers
+        assert not generator[np.ix_(chain.blocks[finger][:-1], chain.blocks[other][:-1])].any()
+    h = solver.settings.dt_s / solver.rk4_substeps
+    scale = _balancing_scale(generator)
+    whole = _expm_action(h * generator, scale, y)
+    by_finger = _expm_action_by_finger(chain.blocks, h * generator, scale, y)
+    assert np.abs(by_finger - whole).max() <= 1e-9 * np.abs(whole).max()
+    assert by_finger[-1] == 1.0
+
+
 def test_rk4_finger_takes_the_scaled_inertia_while_it_touches_and_its_own_once_free(finger):
     """rk4 integrates a finger only while it touches nothing; pressed against a cylinder its
     links carry the scaled scheme's inertia (pybullet's contact carries it stably), and once
