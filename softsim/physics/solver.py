@@ -124,7 +124,7 @@ class _Rk4Chain:
     names: list[str]
     stiffness: np.ndarray
     damping: np.ndarray
-    blocks: list[np.ndarray]  # per finger, its entries of the chain's state [q, v, 1]
+    blocks: list[tuple[np.ndarray, tuple]]  # per finger: its entries of the state [q, v, 1], np.ix_ of them
 
 
 class SoftJointSolver:
@@ -311,8 +311,9 @@ class SoftJointSolver:
         if key not in self._rk4_chains:
             n = len(dofs)
             fingers = self.table.finger_of[dofs]
-            blocks = [np.concatenate([idx, n + idx, [2 * n]])
-                      for idx in (np.flatnonzero(fingers == f) for f in np.unique(fingers))]
+            entries = [np.concatenate([idx, n + idx, [2 * n]])
+                       for idx in (np.flatnonzero(fingers == f) for f in np.unique(fingers))]
+            blocks = [(block, np.ix_(block, block)) for block in entries]
             self._rk4_chains[key] = _Rk4Chain(
                 dofs, self._soft_columns[dofs], [self.table.names[i] for i in dofs],
                 self.stiffness[dofs], self.damping[np.ix_(dofs, dofs)], blocks)
@@ -759,7 +760,7 @@ def _balancing_scale(matrix: np.ndarray) -> np.ndarray:
     return matrix_balance(matrix, permute=False, separate=True)[1][0]
 
 
-def _expm_action_by_finger(blocks: list[np.ndarray], matrix: np.ndarray, scale: np.ndarray,
+def _expm_action_by_finger(blocks: list[tuple[np.ndarray, tuple]], matrix: np.ndarray, scale: np.ndarray,
                            vector: np.ndarray) -> np.ndarray:
     """:func:`_expm_action` of a chain's generator, one finger's block at a time.
 
@@ -771,8 +772,8 @@ def _expm_action_by_finger(blocks: list[np.ndarray], matrix: np.ndarray, scale: 
     if len(blocks) == 1:
         return _expm_action(matrix, scale, vector)
     result = np.empty_like(vector)
-    for block in blocks:
-        result[block] = _expm_action(matrix[np.ix_(block, block)], scale[block], vector[block])
+    for block, square in blocks:
+        result[block] = _expm_action(matrix[square], scale[block], vector[block])
     return result
 
 

@@ -389,7 +389,7 @@ def test_rk4_exponential_by_finger_equals_the_whole_chains():
         generator = solver._generator(chain, full_q, full_v, y[:-1], solver.channels.rest_angles())[0]
     assert len(chain.blocks) == 2
     for finger, other in ((0, 1), (1, 0)):  # no entry couples the two fingers
-        assert not generator[np.ix_(chain.blocks[finger][:-1], chain.blocks[other][:-1])].any()
+        assert not generator[np.ix_(chain.blocks[finger][0][:-1], chain.blocks[other][0][:-1])].any()
     h = solver.settings.dt_s / solver.rk4_substeps
     scale = _balancing_scale(generator)
     whole = _expm_action(h * generator, scale, y)
