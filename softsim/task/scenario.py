@@ -50,7 +50,11 @@ class RobotConfig(StrictModel):
 
     description: str = Field(description="Description file (YAML), relative to the scenario file.")
     overrides: DescriptionOverrides = Field(default_factory=DescriptionOverrides)
-    integrator: str = Field("scaled", description=f"Soft-joint integrator: {', '.join(INTEGRATORS)}.")
+    integrator: str = Field("scaled", description=(
+        f"Soft-joint integrator: {', '.join(INTEGRATORS)}. scaled: fastest, fingers' dynamics slowed; "
+        "rk4: true dynamics in free motion, about 5x slower; implicit: grasps slip (its contact starves "
+        "pybullet's friction); euler: diverges at practical steps; rigid: the rigid-gripper baseline "
+        "(docs/solver.md)."))
     dt_s: float = Field(1.0 / 240.0, gt=0, le=0.02, description="Physics step (s).")
     substeps: int = Field(
         1, ge=1, le=64, description="pybullet steps per step (explicit schemes); rk4: its least substeps."
