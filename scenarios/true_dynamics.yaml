@@ -3,7 +3,8 @@
 # the default's scaled scheme while it touches something, so grasps hold as under the default.
 # For studies of how the fingers close (timing, overshoot), not for speed: measured on the quick
 # scenario's 15 trials (docs/solver.md, the task trade-off), every object held, at about a fifth
-# of the default's speed (1.8-2.1x against 8.8-11.3x real time, one worker, two runs).
+# of the default's speed (0.21x in the last run: 1.6 against 7.6x real time, one worker, a slow
+# hour; 0.15-0.19x before rk4 took each finger's exponential on its own).
 name: true_dynamics
 seed: 2024
 trials_per_object: 4
