@@ -4,7 +4,7 @@
 # For studies of how the fingers close (timing, overshoot), not for speed: measured on the quick
 # scenario's 15 trials (docs/solver.md, the task trade-off), every object held, at about a fifth
 # of the default's speed (0.21x in the last run: 1.6 against 7.6x real time, one worker, a slow
-# hour; 0.15-0.19x before rk4 took each finger's exponential on its own).
+# hour; 0.15x in the run before, when rk4 still exponentiated all fingers at once).
 name: true_dynamics
 seed: 2024
 trials_per_object: 4
