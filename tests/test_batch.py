@@ -122,6 +122,22 @@ def test_resume_refuses_another_scenario(quick, reference):
         run_batch(quick, reference, workers=1, trials=3, resume=True, progress=False)
 
 
+def test_resume_refuses_a_table_of_another_version_and_names_the_columns(quick, reference, tmp_path):
+    import shutil
+
+    for name in ("scenario.yaml", "trials.csv"):
+        shutil.copy(reference / name, tmp_path / name)
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "trials.csv").read_text())))
+    old_columns = [c for c in rows[0] if c != "first_mode_ratio"]
+    stream = io.StringIO()
+    writer = csv.DictWriter(stream, old_columns, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows[:2])
+    (tmp_path / "trials.csv").write_text(stream.getvalue())
+    with pytest.raises(SoftsimError, match="missing first_mode_ratio"):
+        run_batch(quick, tmp_path, workers=1, trials=2, resume=True, progress=False)
+
+
 def test_reference_batch_succeeds(reference):
     """The quick scenario (the default task, 2 trials per object) succeeds on every object."""
     rows = list(csv.DictReader(io.StringIO((reference / "summary.csv").read_text())))

@@ -185,7 +185,14 @@ def read_complete_rows(path: Path, columns: tuple[str, ...], key_columns: tuple[
         text = text[: text.rfind("\n") + 1]
     reader = csv.DictReader(io.StringIO(text))
     if reader.fieldnames is not None and tuple(reader.fieldnames) != columns:
-        raise SoftsimError(f"unexpected columns {reader.fieldnames}", Location(path), "--resume")
+        missing = [c for c in columns if c not in reader.fieldnames]
+        extra = [c for c in reader.fieldnames if c not in columns]
+        differences = "; ".join(part for part in (f"missing {', '.join(missing)}" if missing else "",
+                                                  f"unknown {', '.join(extra)}" if extra else "") if part)
+        raise SoftsimError(
+            f"the table's columns are not this softsim's ({differences or 'in another order'}): written by "
+            "another version? Resume it with that version, or run it again into a new --out",
+            Location(path), "--resume")
     for row in reader:
         if None in row.values() or row.get("outcome") not in OUTCOMES:
             continue
