@@ -37,8 +37,7 @@ _ELF64_SYMBOL = np.dtype([("name", "<u4"), ("info", "u1"), ("other", "u1"), ("se
 
 
 def connect() -> int:
-    """A new headless (DIRECT) pybullet client (its build banner goes to stderr), with softsim's
-    broadphase margin."""
+    """A new headless (DIRECT) pybullet client with softsim's broadphase margin."""
     client = p.connect(p.DIRECT)
     use_broadphase_margin()
     return client
