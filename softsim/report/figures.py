@@ -9,6 +9,7 @@ import math
 import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import matplotlib
 
@@ -174,7 +175,8 @@ def tradeoff_figure(bench: dict[str, list[dict[str, str]]]) -> Figure | None:
     labelled by its setting, the rows the bench marks ``pareto`` ringed."""
     panels = []
     for panel in TRADEOFF_PANELS:
-        points = [(_cell(panel.speed, r), _cell(panel.value, r), _label(panel.point, r), r.get("pareto") == "True")
+        points = [(_from_row(panel.speed, r, math.nan), _from_row(panel.value, r, math.nan),
+                   _from_row(panel.point, r, ""), r.get("pareto") == "True")
                   for r in bench.get(panel.table, [])]
         points = [pt for pt in points if math.isfinite(pt[0]) and pt[0] > 0 and math.isfinite(pt[1])]
         if points:
@@ -204,20 +206,13 @@ def tradeoff_figure(bench: dict[str, list[dict[str, str]]]) -> Figure | None:
     return figure
 
 
-def _cell(column: Callable[[dict[str, str]], float], row: dict[str, str]) -> float:
-    """A panel's number from a row; NaN where the row lacks it (an old or partial CSV)."""
+def _from_row(extract: Callable[[dict[str, str]], Any], row: dict[str, str], missing: Any) -> Any:
+    """A panel's number or label from a row; ``missing`` where the row lacks a column it names or
+    holds no usable number (an old or partial CSV)."""
     try:
-        return float(column(row))
-    except (KeyError, ZeroDivisionError, TypeError, ValueError):
-        return math.nan
-
-
-def _label(point: Callable[[dict[str, str]], str], row: dict[str, str]) -> str:
-    """A point's label from a row; empty where the row lacks a column it names."""
-    try:
-        return point(row)
-    except KeyError:
-        return ""
+        return extract(row)
+    except (KeyError, ZeroDivisionError):
+        return missing
 
 
 def _number(text: str) -> float:
