@@ -769,8 +769,6 @@ def _expm_action_by_finger(blocks: list[tuple[np.ndarray, tuple]], matrix: np.nd
     every block shares, and its exponential is the blocks' own. Three 41-state exponentials
     (20 segments per finger) cost 0.58 ms against 3.07 ms for one of 121 states; three of 21
     states 0.22 against 0.47 ms (one BLAS thread)."""
-    if len(blocks) == 1:
-        return _expm_action(matrix, scale, vector)
     result = np.empty_like(vector)
     for block, square in blocks:
         result[block] = _expm_action(matrix[square], scale[block], vector[block])
