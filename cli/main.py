@@ -17,7 +17,7 @@ import click
 
 from softsim import __version__
 from softsim.errors import SoftsimError
-from softsim.task.workers import one_blas_thread
+from softsim.blas_threads import one_blas_thread
 
 one_blas_thread()  # before any command imports numpy
 

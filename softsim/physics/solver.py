@@ -48,12 +48,14 @@ The step order is written down once, in :meth:`SoftJointSolver.step`.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as p
 
+from softsim.blas_threads import blas_scope
 from softsim.errors import SoftsimError
 from softsim.physics.actuation import ChannelBank
 from softsim.physics.guard import Diverged, GuardLimits, check, check_finite
@@ -173,6 +175,11 @@ class SoftJointSolver:
         self._rk4_least_substeps = self.rk4_substeps
         self._rk4_chains: dict[bytes, _Rk4Chain] = {}  # by the DOFs integrated (the free fingers)
         self._rk4_steps = 0
+        if settings.integrator == "rk4":
+            import scipy.linalg  # noqa: F401  (its own OpenBLAS: loaded before the scope looks)
+        # rk4 and implicit do linear algebra every step: on one BLAS thread (softsim.blas_threads)
+        self._one_blas_thread = (blas_scope() if settings.integrator in ("rk4", "implicit")
+                                 else contextlib.nullcontext)
         self._rigid_torque_cap = self._rigid_torque_caps()
         energy_bound = settings.guard.max_energy_j
         if not np.isfinite(energy_bound):
@@ -222,7 +229,8 @@ class SoftJointSolver:
             free = np.flatnonzero(~self._in_contact[self.table.finger_of])
             target = None
             if len(free):
-                torque[free], target = self._rk4_handover(rest, free)
+                with self._one_blas_thread():
+                    torque[free], target = self._rk4_handover(rest, free)
             self._set_torque(torque)
             p.stepSimulation(physicsClientId=self.client)
             self._finish_step(target)
@@ -231,7 +239,9 @@ class SoftJointSolver:
             self.channels.advance(self.physics_dt_s)
             rest = self.channels.rest_angles()
             if self.settings.integrator == "implicit":  # external forces are in its solve
-                self._set_torque(self._implicit_torque(rest))
+                with self._one_blas_thread():
+                    torque = self._implicit_torque(rest)
+                self._set_torque(torque)
             else:
                 if self.settings.integrator == "rigid":
                     p.setJointMotorControlArray(

@@ -6,54 +6,23 @@
   only the jobs that were running; the broken pool is replaced and the other jobs go on. (A
   ``multiprocessing.Pool`` loses a dead worker's job without a word and waits for it forever.)
 - :func:`map_with_retries` runs a job whose worker died again, up to a number of attempts.
-- Each worker gets one BLAS thread: numpy's BLAS starts a thread per core in every process, and
-  two trial workers on a two-core machine then fight over the cores with four spinning threads
-  (measured: 2 workers gave 0.87x the throughput of one, 1.31x with one BLAS thread each). Ray
-  sets the same for its workers.
+- Each worker gets one BLAS thread (:mod:`softsim.blas_threads`): numpy's BLAS starts a thread
+  per core in every process, and two trial workers on a two-core machine then fight over the
+  cores with four spinning threads (measured: 2 workers gave 0.87x the throughput of one, 1.31x
+  with one BLAS thread each). Ray sets the same for its workers.
 """
 
 from __future__ import annotations
 
-import contextlib
 import multiprocessing
-import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
+from softsim.blas_threads import single_threaded_workers
 from softsim.errors import SoftsimError
-
-WORKER_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-def one_blas_thread() -> None:
-    """One BLAS thread for this process (if numpy is not loaded yet) and the processes it
-    spawns, unless the user set a count. softsim's matrices are small, and on a 2-core machine
-    whose other core runs a second worker, BLAS threads only wait for each other. Measured:
-    scipy's exponential of a 101 x 101 matrix (the size of rk4's 50-segment finger), 15.9 ms
-    with two threads against 0.75 ms with one; 0.5 s of the stability grid's 50-segment rk4
-    cell, 18.3 s against 1.6 s."""
-    for name in WORKER_THREAD_ENV:
-        os.environ.setdefault(name, "1")
-
-
-@contextlib.contextmanager
-def single_threaded_workers() -> Iterator[None]:
-    """While open, processes spawned from here start with one BLAS thread (unless the user set
-    a count, :func:`one_blas_thread`); the environment is restored afterwards."""
-    saved = {name: os.environ.get(name) for name in WORKER_THREAD_ENV}
-    one_blas_thread()
-    try:
-        yield
-    finally:
-        for name, value in saved.items():
-            if value is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = value
-
 
 @dataclass(frozen=True)
 class WorkerDied:
