@@ -67,6 +67,15 @@ def test_two_workers_write_the_same_tables(quick, reference, tmp_path):
     assert len((tmp_path / "trials.csv").read_text().splitlines()) == 11
 
 
+def test_scenario_copy_names_its_files_relative_to_the_results_and_loads_as_run(quick, reference):
+    from softsim.task.scenario import dump_scenario, with_overrides
+
+    copy = load_scenario(reference / "scenario.yaml")
+    description = Path(os.path.relpath(ROOT / "descriptions" / "pneunet3.yaml", reference))
+    assert f"description: {description.as_posix()}\n" in (reference / "scenario.yaml").read_text()
+    assert dump_scenario(copy) == dump_scenario(with_overrides(quick, trials_per_object=2))
+
+
 def test_killed_batch_resumes_to_the_same_table(quick, reference, tmp_path):
     command = [sys.executable, "-c", "from softsim.cli.main import main; main()", "run", str(QUICK),
                "--trials", "2", "--workers", "2", "--out", str(tmp_path), "--no-log", "--no-progress"]

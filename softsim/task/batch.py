@@ -149,8 +149,8 @@ def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume:
 
 def _prepare_output(scenario: Scenario, out_dir: Path, resume: bool, trials: set[int]) -> dict[int, dict]:
     """Write scenario.yaml and a clean trials.csv; return the rows kept from an earlier run."""
-    scenario_text = dump_scenario(scenario)
     scenario_path = out_dir / SCENARIO_YAML
+    scenario_text = dump_scenario(scenario, relative_to=out_dir.resolve())
     trials_path = out_dir / TRIALS_CSV
     done: dict[int, dict] = {}
     if resume and trials_path.is_file():

@@ -8,7 +8,8 @@ reported as ``file:line:col: field.path: message``; :func:`load_scenario` then c
 types cannot (the description and object files exist, the objects are known, the box and the
 waypoints are within the arm's reach) before any trial runs, and returns the *resolved*
 scenario: paths absolute, defaults filled. :func:`dump_scenario` writes it back as YAML, which
-``softsim run`` copies next to its results; loading that copy gives the same scenario.
+``softsim run`` copies next to its results, its paths relative to that folder; loading that copy
+gives the same scenario.
 
 All quantities are SI (m, kg, s, Pa, rad). Format reference: ``docs/scenarios.md``.
 """
@@ -16,6 +17,7 @@ All quantities are SI (m, kg, s, Pa, rad). Format reference: ``docs/scenarios.md
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Literal
 
@@ -315,9 +317,19 @@ def _resolve(scenario: Scenario, document: SourceDocument) -> Scenario:
     return scenario.model_copy(update={"robot": robot, "objects": tuple(objects)})
 
 
-def dump_scenario(scenario: Scenario) -> str:
-    """The resolved scenario as YAML text (plain data, every default written out)."""
-    return dump_model(scenario)
+def dump_scenario(scenario: Scenario, relative_to: Path | None = None) -> str:
+    """The resolved scenario as YAML text (plain data, every default written out).
+
+    With ``relative_to`` (the folder the text is written into) the description and object files
+    are named relative to it, so that results committed or copied beside the files they name
+    load from any checkout, not only from the path they were run at."""
+    if relative_to is None:
+        return dump_model(scenario)
+    def portable(path_text: str) -> str:
+        return os.path.relpath(path_text, relative_to) if Path(path_text).is_absolute() else path_text
+    robot = scenario.robot.model_copy(update={"description": portable(scenario.robot.description)})
+    objects = tuple(entry.model_copy(update={"object": portable(entry.object)}) for entry in scenario.objects)
+    return dump_model(scenario.model_copy(update={"robot": robot, "objects": objects}))
 
 
 def with_overrides(scenario: Scenario, trials_per_object: int | None = None, seed: int | None = None) -> Scenario:

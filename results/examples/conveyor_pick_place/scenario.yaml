@@ -2,7 +2,7 @@ name: conveyor_pick_place
 seed: 2024
 trials_per_object: 20
 robot:
-  description: /work/main/descriptions/pneunet3.yaml
+  description: ../../../descriptions/pneunet3.yaml
   overrides: {segments: null, dofs: null, finger_radius_m: null, palm_radius_m: 
       null}
   integrator: scaled
