@@ -10,19 +10,24 @@ from softsim.errors import Location, SoftsimError
 
 
 def check_output_path(path: str | Path) -> Path:
-    """The output path, or a SoftsimError when its folder does not exist or it is a folder."""
+    """The output path, or a SoftsimError when it is a folder or a file stands where one of its
+    folders would be. Missing folders are fine: :func:`write_atomically` makes them, as
+    ``softsim run --out`` does."""
     path = Path(path)
-    if not path.parent.is_dir():
-        raise SoftsimError("output folder does not exist", Location(path))
     if path.is_dir():
         raise SoftsimError("output path is a folder", Location(path))
+    existing = next(folder for folder in path.parents if folder.exists())
+    if not existing.is_dir():
+        raise SoftsimError(f"cannot make the output folder: {existing} is a file", Location(path))
     return path
 
 
 def write_atomically(path: str | Path, content: bytes) -> Path:
-    """Replace ``path`` with ``content`` via a temporary file in its folder and a rename."""
+    """Replace ``path`` with ``content`` via a temporary file in its folder and a rename (the
+    folder made first if missing)."""
     path = check_output_path(path)
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     except OSError as error:
         raise SoftsimError(f"cannot write here: {error}", Location(path)) from None

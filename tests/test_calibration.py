@@ -294,14 +294,24 @@ def test_command_leaves_existing_output_untouched_on_error(tmp_path):
     assert output.read_text() == "model: poly1\nparameters: [1.0e-5]\n"
 
 
-def test_command_rejects_missing_data_file_and_output_folder(tmp_path):
+def test_command_rejects_missing_data_file_and_an_output_folder_that_is_a_file(tmp_path):
     result = run_calibrate(str(tmp_path / "nope.csv"), "-o", str(tmp_path / "cal.yaml"))
     assert result.exit_code == 2
     assert "nope.csv: calibration data file does not exist" in result.stderr
     data = write_csv(tmp_path, "pressure_pa,tip_angle_rad\n" + GOOD_ROWS)
-    result = run_calibrate(str(data), "-o", str(tmp_path / "missing" / "cal.yaml"))
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    result = run_calibrate(str(data), "-o", str(blocker / "cal.yaml"))
     assert result.exit_code == 2
-    assert "output folder does not exist" in result.stderr
+    assert f"cannot make the output folder: {blocker} is a file" in result.stderr
+
+
+def test_command_makes_a_missing_output_folder(tmp_path):
+    data = write_csv(tmp_path, "pressure_pa,tip_angle_rad\n" + GOOD_ROWS)
+    output = tmp_path / "new" / "folder" / "cal.yaml"
+    result = run_calibrate(str(data), "-o", str(output))
+    assert result.exit_code == 0, result.stderr
+    assert "model:" in output.read_text()
 
 
 # --- shipped example ------------------------------------------------------------------------
