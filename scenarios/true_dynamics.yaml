@@ -1,6 +1,8 @@
 # The paper's task with the rk4 integrator: each finger that touches nothing moves with its true
 # inertia and damping (first bending frequency within 0.2 % of Euler-Bernoulli), and switches to
-# the default's scaled scheme while it touches something, so grasps hold as under the default.
+# the default's scaled scheme while it touches something, so grasps hold much as under the
+# default: on this file's trials, trial 2's rabbit drops (a marginal grasp; 49/50 at 10 trials per
+# object, where the default holds 50/50).
 # For studies of how the fingers close (timing, overshoot), not for speed: measured on the quick
 # scenario's 15 trials (docs/solver.md, the task trade-off), every object held, at about a fifth
 # of the default's speed (0.21x in the last run: 1.6 against 7.6x real time, one worker, a slow

@@ -313,9 +313,9 @@ def _plain_message(entry: dict[str, Any]) -> str:
     if kind in ("dict_type", "model_type", "model_attributes_type"):
         return f"must be a mapping of fields (got {_type_name(value)})"
     if kind == "too_short":
-        return f"must have at least {ctx.get('min_length')} items (got {ctx.get('actual_length')})"
+        return f"must have at least {_items(ctx.get('min_length'))} (got {ctx.get('actual_length')})"
     if kind == "too_long":
-        return f"must have at most {ctx.get('max_length')} items (got {ctx.get('actual_length')})"
+        return f"must have at most {_items(ctx.get('max_length'))} (got {ctx.get('actual_length')})"
     if kind == "string_pattern_mismatch":
         allowed = re.fullmatch(r"\^\[(.*)\][+*]\$", str(ctx.get("pattern")))
         if allowed:
@@ -330,6 +330,10 @@ def _plain_message(entry: dict[str, Any]) -> str:
     if kind == "value_error":
         return str(entry["msg"]).removeprefix("Value error, ")
     return str(entry["msg"])
+
+
+def _items(count: Any) -> str:
+    return f"{count} item" if count == 1 else f"{count} items"
 
 
 def _type_name(value: Any) -> str:
