@@ -244,7 +244,7 @@ DEFAULT_BASELINE = Path("results/baseline/regression.csv")
 
 
 @bench.command()
-@click.argument("scenario_path", metavar="SCENARIO.yaml", default=DEFAULT_SCENARIO,
+@click.argument("scenario_path", metavar="[SCENARIO.yaml]", default=DEFAULT_SCENARIO,
                 type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--segments", "segments", type=int, multiple=True,
               help=f"Segment counts of the scaling (repeat; default {_listed(SPEED_DEFAULTS.segments)}).")
@@ -326,7 +326,7 @@ def peers(description, finger, alpha, deformable_nodes, out_dir):
 
 
 @bench.command()
-@click.argument("scenario_path", metavar="SCENARIO.yaml", default=QUICK_SCENARIO,
+@click.argument("scenario_path", metavar="[SCENARIO.yaml]", default=QUICK_SCENARIO,
                 type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--trials", "trials_per_object", type=int, default=3, show_default=True,
               help="Trials per object (each with its own seed from the scenario seed).")
