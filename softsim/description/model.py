@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Annotated, Any, Literal, Union
 
 import pybullet_data
@@ -402,6 +403,19 @@ def resolve_path(text: str, directory: Path) -> Path:
     return (path if path.is_absolute() else directory / path).resolve()
 
 
+def existing_file(document: SourceDocument, where: Sequence[str | int], what: str, text: str) -> Path:
+    """The file the field at ``where`` names (``what``, e.g. "description file"), resolved from
+    the document's folder; a located error saying where it was looked for when it is missing or
+    a folder (a relative path is taken from the naming file's folder, not the working folder)."""
+    path = resolve_path(text, document.path.parent)
+    if path.is_file():
+        return path
+    problem = "is a folder, not a file" if path.is_dir() else "does not exist"
+    looked = "" if Path(text).expanduser().is_absolute() else (
+        f" (looked for {path}: a relative path is taken from the folder of {document.path.name})")
+    raise document.error(where, f"{what} {text!r} {problem}{looked}")
+
+
 def load_description(path: str | Path) -> LoadedDescription:
     """Read, validate and cross-check a YAML description file."""
     document = load_document(path)
@@ -439,13 +453,11 @@ def check_description(description: Description, document: SourceDocument) -> Loa
                         f"has {finger.spec.segments} segments",
                     )
         if isinstance(channel.calibration, FileCalibration):
-            where = ("actuation", "channels", index, "calibration", "file")
-            if not resolve_path(channel.calibration.file, document.path.parent).is_file():
-                raise document.error(where, f"calibration file {channel.calibration.file!r} does not exist")
+            existing_file(document, ("actuation", "channels", index, "calibration", "file"),
+                          "calibration file", channel.calibration.file)
     arm = description.arm
     if isinstance(arm, UrdfArm):
-        if not resolve_path(arm.path, document.path.parent).is_file():
-            raise document.error(("arm", "path"), f"URDF file {arm.path!r} does not exist")
+        existing_file(document, ("arm", "path"), "URDF file", arm.path)
         for package, folder in arm.packages.items():
             if not resolve_path(folder, document.path.parent).is_dir():
                 raise document.error(("arm", "packages", package), f"folder {folder!r} does not exist")

@@ -33,7 +33,7 @@ from typing import Any, Literal
 
 from pydantic import Field, JsonValue, model_validator
 
-from softsim.description.model import Description, check_description, load_description, resolve_path
+from softsim.description.model import Description, check_description, existing_file, load_description, resolve_path
 from softsim.source import (
     FieldPath, SourceDocument, StrictModel, dump_model, format_field_path, load_document, validate,
 )
@@ -153,10 +153,7 @@ def load_sweep(path: str | Path) -> Sweep:
     """Read, validate and expand a sweep file; check every point before any trial runs."""
     document = load_document(path)
     spec = validate(SweepFile, document)
-    scenario_path = resolve_path(spec.scenario, document.path.parent)
-    if not scenario_path.is_file():
-        raise document.error(("scenario",), f"scenario file {spec.scenario!r} does not exist")
-    base = load_scenario(scenario_path)
+    base = load_scenario(existing_file(document, ("scenario",), "scenario file", spec.scenario))
     update = {k: v for k, v in (("trials_per_object", spec.trials_per_object), ("seed", spec.seed)) if v is not None}
     base = base.model_copy(update=update)
     base_data = base.model_dump(mode="json")

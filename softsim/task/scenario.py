@@ -23,7 +23,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from softsim.description.model import resolve_path
+from softsim.description.model import existing_file, resolve_path
 from softsim.errors import SoftsimError
 from softsim.physics.solver import INTEGRATORS, SolverSettings
 from softsim.source import SourceDocument, StrictModel, dump_model, load_document, validate
@@ -102,16 +102,16 @@ class ConveyorConfig(StrictModel):
     length_m: float = Field(1.0, gt=0)
     width_m: float = Field(0.2, gt=0)
     height_m: float = Field(0.1, gt=0.01, description="Belt surface height above the floor (m).")
-    belt_speed_m_s: float = Field(0.1, description="Belt speed (m/s), >= 0.")
+    belt_speed_m_s: float = Field(0.1, description="Belt speed (m/s), > 0: the objects arrive by it.")
     centre_xy_m: Vector2 = (0.0, 0.45)
     direction_xy: Vector2 = (1.0, 0.0)
     belt_friction: float = Field(1.0, ge=0, description="Rubber belt surface.")
 
     @field_validator("belt_speed_m_s")
     @classmethod
-    def _not_negative(cls, value: float) -> float:
-        if value < 0:
-            raise ValueError(f"belt speed must be >= 0 m/s (got {value})")
+    def _moving(cls, value: float) -> float:
+        if not value > 0:
+            raise ValueError(f"belt speed must be > 0 m/s: the objects arrive on the belt (got {value})")
         return value
 
     @field_validator("direction_xy")
@@ -284,9 +284,7 @@ def load_scenario(path: str | Path) -> Scenario:
 def _resolve(scenario: Scenario, document: SourceDocument) -> Scenario:
     """Absolute file paths, known objects, labels unique; raise located errors otherwise."""
     directory = document.path.parent
-    description = resolve_path(scenario.robot.description, directory)
-    if not description.is_file():
-        raise document.error(("robot", "description"), f"description file {scenario.robot.description!r} does not exist")
+    description = existing_file(document, ("robot", "description"), "description file", scenario.robot.description)
     library = load_library()
     objects = []
     for index, entry in enumerate(scenario.objects):
@@ -299,10 +297,7 @@ def _resolve(scenario: Scenario, document: SourceDocument) -> Scenario:
                                      f"{', '.join(sorted(library))}, a .urdf, .obj or .stl file, "
                                      f"or {PYBULLET_DATA_PREFIX}<file>.urdf")
             if not text.startswith(PYBULLET_DATA_PREFIX):
-                resolved = resolve_path(text, directory)
-                if not resolved.is_file():
-                    raise document.error(where, f"object file {text!r} does not exist")
-                text = str(resolved)
+                text = str(existing_file(document, where, "object file", text))
             elif not resolve_path(text, directory).is_file():
                 raise document.error(where, f"pybullet_data has no file {text[len(PYBULLET_DATA_PREFIX):]!r}")
             if suffix in (".obj", ".stl") and entry.mass_kg is None:
