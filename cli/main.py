@@ -16,7 +16,7 @@ import sys
 import click
 
 from softsim import __version__
-from softsim.errors import SoftsimError
+from softsim.errors import Diverged, SoftsimError
 from softsim.blas_threads import one_blas_thread
 
 one_blas_thread()  # before any command imports numpy
@@ -37,7 +37,9 @@ COMMANDS = {
 
 class SoftsimGroup(click.Group):
     """A click group that imports a subcommand's module on first use and turns a SoftsimError
-    into ``file:line:col: field: message``, exit 2."""
+    into ``file:line:col: field: message``, exit 2. A run that diverges outside a batch (a bench
+    of one finger: a batch records it as a trial outcome) says how, when and where, exit 2: the
+    settings asked for cannot be simulated."""
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(COMMANDS)
@@ -53,6 +55,10 @@ class SoftsimGroup(click.Group):
             return super().invoke(ctx)
         except SoftsimError as error:
             click.echo(f"error: {error}", err=True)
+            sys.exit(2)
+        except Diverged as diverged:
+            click.echo(f"error: the simulation {diverged}; a smaller --dt, more --substeps or "
+                       "another --integrator may hold it", err=True)
             sys.exit(2)
 
 

@@ -1,4 +1,4 @@
-"""The one error type softsim shows its users.
+"""The error types softsim shows its users.
 
 Every problem with user input (a description, a scenario, a CSV, a command-line value) is raised
 as a SoftsimError carrying where it is (file, line, column) and which field it concerns. The CLI
@@ -42,3 +42,15 @@ class SoftsimError(Exception):
         if self.field_path:
             head = f"{head}: {self.field_path}"
         return f"{head}: {self.message}"
+
+
+class Diverged(Exception):
+    """The simulation left the physical range; ``reason`` says how, when and where. Raised by
+    the divergence guard (softsim.physics.guard); a batch records it as the trial's outcome, the
+    CLI prints it for a single run (a bench), exit 2."""
+
+    def __init__(self, reason: str, time_s: float, joint: str):
+        super().__init__(f"diverged: {reason} at t={time_s:.4f} s, joint {joint}")
+        self.reason = reason
+        self.time_s = time_s
+        self.joint = joint

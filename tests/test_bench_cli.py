@@ -65,6 +65,23 @@ def test_bad_bench_input_is_a_clear_error(tmp_path, arguments, field):
     assert not any(tmp_path.iterdir()), "nothing is written on bad input"
 
 
+@pytest.mark.parametrize("bench", ["deflection", "frequency"])
+def test_a_bench_that_diverges_says_how_when_and_where_without_a_traceback(tmp_path, bench):
+    """euler at 1/240 s (the explicit baseline) blows up within steps: the guard's reason is
+    the one line on stderr, stdout stays empty for --json, nothing is written."""
+    load = ["--tip-force", "0.5"] if bench == "deflection" else []
+    completed = subprocess.run(
+        [sys.executable, "-m", "softsim.cli.main", "bench", bench, DESCRIPTION, *load,
+         "--integrator", "euler", "--json", "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, cwd=ROOT)
+    assert completed.returncode == 2
+    assert completed.stdout == ""
+    lines = completed.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: the simulation diverged: joint speed"), lines
+    assert "joint f0_s" in lines[0]
+    assert not (tmp_path / "out").exists()
+
+
 def test_missing_description_is_a_clear_error(tmp_path):
     result = CliRunner().invoke(cli, ["bench", "deflection", str(tmp_path / "none.yaml"),
                                       "--tip-force", "1", "--out", str(tmp_path / "out")])

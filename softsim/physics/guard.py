@@ -11,15 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
-class Diverged(Exception):
-    """The simulation left the physical range; ``reason`` says how, when and where."""
-
-    def __init__(self, reason: str, time_s: float, joint: str):
-        super().__init__(f"diverged: {reason} at t={time_s:.4f} s, joint {joint}")
-        self.reason = reason
-        self.time_s = time_s
-        self.joint = joint
+from softsim.errors import Diverged
 
 
 @dataclass(frozen=True)
