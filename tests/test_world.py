@@ -287,3 +287,15 @@ def test_bad_meshes(tmp_path):
     garbage.write_text("this is not a mesh\n")
     with pytest.raises(SoftsimError):
         resolve_object(garbage, mass_kg=0.1, cache_dir=tmp_path)
+
+
+def test_a_flat_mesh_is_refused_before_vhacd(tmp_path):
+    """V-HACD never returns on a single sheet: a triangle, and a tilted square, are refused."""
+    triangle = tmp_path / "triangle.obj"
+    triangle.write_text("v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nf 1 2 3\n")
+    tilted = tmp_path / "tilted.obj"
+    tilted.write_text("v 0 0 0\nv 0.05 0 0.05\nv 0 0.05 0\nv 0.05 0.05 0.05\nf 1 2 3\nf 2 4 3\n")
+    for sheet in (triangle, tilted):
+        with pytest.raises(SoftsimError, match="encloses no volume"):
+            resolve_object(sheet, mass_kg=0.1, cache_dir=tmp_path)
+    assert not any(tmp_path.glob("*/summary.json")), "nothing cached"

@@ -45,6 +45,8 @@ CACHE_FORMAT_VERSION = 1
 MIN_OBJECT_EXTENT_M = 0.005
 MAX_OBJECT_EXTENT_M = 2.0
 """Plausible range of an imported object's largest extent; outside it the mesh units are wrong."""
+MIN_OBJECT_VOLUME_M3 = 1e-9
+"""Least convex-hull volume (1 mm^3) of an object mesh: below it the mesh is a sheet or a line."""
 
 
 @dataclass(frozen=True)
@@ -251,7 +253,7 @@ def load_mesh(mesh_path: Path, mesh_scale: float = 1.0) -> trimesh.Trimesh:
     try:
         mesh = trimesh.load(mesh_path, force="mesh", process=True)
     except Exception as error:  # trimesh raises many types for unreadable files
-        raise SoftsimError(f"cannot read mesh: {error}", location) from error
+        raise SoftsimError(f"cannot read this file as a triangle mesh (trimesh: {error})", location) from error
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise SoftsimError("mesh has no triangles", location)
     mesh.apply_scale(mesh_scale)
@@ -261,7 +263,20 @@ def load_mesh(mesh_path: Path, mesh_scale: float = 1.0) -> trimesh.Trimesh:
             f"mesh is {largest_extent_m:.4g} m across after scaling by {mesh_scale}; expected "
             f"{MIN_OBJECT_EXTENT_M}-{MAX_OBJECT_EXTENT_M} m (is the file in millimetres? "
             f"then pass mesh_scale=0.001)", location, "mesh_scale")
+    # V-HACD never returns on a mesh with no volume (a single sheet): refuse it first.
+    if _hull_volume_m3(mesh) < MIN_OBJECT_VOLUME_M3:
+        raise SoftsimError("mesh encloses no volume (a flat sheet or a line?): an object to grasp "
+                           "needs a solid", location)
     return mesh
+
+
+def _hull_volume_m3(mesh: trimesh.Trimesh) -> float:
+    """Volume of the mesh's convex hull (m^3); 0 where the points span no volume (qhull refuses)."""
+    try:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return float(mesh.convex_hull.volume)
+    except Exception:  # scipy's QhullError for flat or collinear points
+        return 0.0
 
 
 def import_mesh(mesh_path: Path, mass_kg: float, lateral_friction: float,
