@@ -17,6 +17,7 @@ from click.testing import CliRunner
 from softsim.bench import peers, regression, speed
 from softsim.bench.rig import finger_model
 from softsim.cli.main import cli
+from softsim.errors import SoftsimError
 from softsim.task.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -193,6 +194,20 @@ def test_regression_compare_reports_changes_readably(tmp_path):
     lines = [c.line() for c in changes]
     assert lines == ["trial 0 (dwarf, seed 5): outcome success -> dropped",
                      "trial 1 (tap, seed 6): success in the baseline, absent now"]
+
+
+@pytest.mark.parametrize("damage, line, message", [
+    (lambda text: text[:text.rindex(",")], 3, "wrong number of cells"),  # a row cut mid-way
+    (lambda text: text.replace(",22,", ",abc,"), 2, "lift_height_cm must be whole centimetres"),
+    (lambda text: text.replace("success", "won", 1), 2, "unknown outcome 'won'"),
+    (lambda text: text.replace("tap", "t\udcffp"), None, "not UTF-8 text"),
+])
+def test_a_damaged_baseline_is_refused_at_its_line_before_any_trial(tmp_path, damage, line, message):
+    path = regression.write_baseline(tmp_path / "regression.csv", _rows())
+    path.write_bytes(damage(path.read_text()).encode("utf-8", "surrogateescape"))
+    with pytest.raises(SoftsimError, match=message) as raised:
+        regression.read_baseline(path)
+    assert raised.value.location.line == line
 
 
 def test_regression_rows_are_deterministic_and_the_command_compares(one_object, tmp_path, monkeypatch):

@@ -20,6 +20,7 @@ from pathlib import Path
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location, SoftsimError
 from softsim.task.batch import run_batch
+from softsim.task.trial import OUTCOMES
 
 COLUMNS = ("trial", "object", "seed", "outcome", "lift_height_cm", "place_error_cm")
 KEY = ("trial", "object", "seed")
@@ -54,16 +55,40 @@ def write_baseline(path: Path, rows: list[dict[str, str]]) -> Path:
 
 
 def read_baseline(path: Path) -> list[dict[str, str]]:
-    """The baseline's rows; a missing file or other columns is a SoftsimError."""
+    """The baseline's rows, checked before any trial runs: a missing file, text that is not
+    UTF-8, other columns, or a row that this code could not have written (a cut row, a cell
+    that is not a whole number, an unknown outcome) is a SoftsimError at its line."""
     path = Path(path)
     if not path.is_file():
         raise SoftsimError("no baseline here; write one with `softsim bench regression --update`",
                            Location(path), "--baseline")
-    reader = csv.DictReader(io.StringIO(path.read_text(encoding="utf-8")))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise SoftsimError(f"not UTF-8 text (byte {error.start})", Location(path), "--baseline") from None
+    reader = csv.DictReader(io.StringIO(text))
     if tuple(reader.fieldnames or ()) != COLUMNS:
         raise SoftsimError(f"expected columns {', '.join(COLUMNS)}, found {reader.fieldnames}",
                            Location(path), "--baseline")
-    return list(reader)
+    rows = list(reader)
+    for line, row in enumerate(rows, start=2):
+        problem = _baseline_row_problem(row)
+        if problem:
+            raise SoftsimError(f"{problem}; regenerate it with `softsim bench regression --update`",
+                               Location(path, line), "--baseline")
+    return rows
+
+
+def _baseline_row_problem(row: dict[str, str | None]) -> str | None:
+    """What is wrong with a baseline row, or None."""
+    if None in row.values() or None in row:
+        return "row has the wrong number of cells"
+    if not (row["trial"].isdigit() and row["seed"].isdigit()):
+        return "trial and seed must be whole numbers"
+    if row["outcome"] not in OUTCOMES:
+        return f"unknown outcome {row['outcome']!r}"
+    bad = [c for c in ROUNDED_M if row[c] and not row[c].lstrip("-").isdigit()]
+    return f"{bad[0]} must be whole centimetres or empty" if bad else None
 
 
 @dataclass(frozen=True)
