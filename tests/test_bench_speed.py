@@ -228,3 +228,12 @@ def test_regression_rows_are_deterministic_and_the_command_compares(one_object, 
     assert "outcome success -> missed" in changed.output
     missing = runner.invoke(cli, ["bench", "regression", str(QUICK), "--baseline", str(tmp_path / "none.csv")])
     assert missing.exit_code == 2 and "--update" in missing.output
+
+
+@pytest.mark.parametrize("option, value, message", [("--fingers", "100", "must be <= 12"),
+                                                    ("--objects", "1000", "at most 7 objects fit")])
+def test_speed_bench_refuses_a_scene_it_cannot_build_before_timing_anything(tmp_path, option, value, message):
+    result = CliRunner().invoke(cli, ["bench", "speed", option, value, "--out", str(tmp_path)])
+    assert result.exit_code == 2, result.output
+    assert f"{option}: " in result.output and message in result.output
+    assert not any(tmp_path.iterdir())

@@ -32,6 +32,7 @@ from ruamel.yaml import YAML
 
 from softsim.bench.rig import FingerModel, FingerOverrides, FingerRig, finger_model, gripper_model
 from softsim.control.arm import ArmController
+from softsim.description.model import load_description
 from softsim.errors import SoftsimError
 from softsim.physics.solver import SolverSettings
 from softsim.task.batch import expand_trials, run_batch
@@ -48,6 +49,8 @@ HOT_PYBULLET_CALLS = (
 
 OBJECT_SPACING_M = 0.15
 """Distance along the belt between the objects of :func:`scene_cost`."""
+FIRST_OBJECT_M = 0.1
+"""Where along the belt the first of them stands."""
 
 
 @dataclass(frozen=True)
@@ -253,7 +256,7 @@ class _SceneLoop:
             for k in range(objects):
                 entry = scenario.objects[k % len(scenario.objects)]
                 spec = object_spec(entry)
-                self.scene.add_object(spec, 0.1 + OBJECT_SPACING_M * k, 0.0, yaw, spec.mass_kg,
+                self.scene.add_object(spec, FIRST_OBJECT_M + OBJECT_SPACING_M * k, 0.0, yaw, spec.mass_kg,
                                       spec.lateral_friction)
             robot = self.scene.robot
             self.arm = ArmController(self.scene.client, robot.body, robot.arm_joints, robot.effort_limits_n_m)
@@ -316,6 +319,22 @@ def with_segments(scenario, segments: int):
     robot = scenario.robot
     overrides = robot.overrides.model_copy(update={"segments": segments})
     return scenario.model_copy(update={"robot": robot.model_copy(update={"overrides": overrides})})
+
+
+def _check_scaling(scenario, config: SpeedBenchConfig, folder: Path) -> None:
+    """Refuse finger and object counts the scene cannot hold before any timing starts (they
+    would otherwise fail minutes in): each finger variant must load as a description, and the
+    objects must fit on the belt at their spacing."""
+    for fingers in config.fingers:
+        try:
+            load_description(description_variant(scenario.robot.description, folder, fingers))
+        except SoftsimError as error:
+            raise SoftsimError(f"{fingers} fingers: {error.message}", field_path="--fingers") from None
+    belt_m = scenario.world.conveyor.length_m
+    most = int((belt_m - FIRST_OBJECT_M) // OBJECT_SPACING_M) + 1
+    if max(config.objects, default=0) > most:
+        raise SoftsimError(f"at most {most} objects fit on the {belt_m} m belt "
+                           f"({OBJECT_SPACING_M} m apart)", field_path="--objects")
 
 
 def description_variant(description_path: str | Path, folder: Path, fingers: int) -> Path:
@@ -458,6 +477,7 @@ def speed_rows(scenario, config: SpeedBenchConfig = SpeedBenchConfig(), log_fold
     spec = first_trial(scenario)
     rows = []
     with tempfile.TemporaryDirectory(prefix="softsim-speed-") as scratch:
+        _check_scaling(scenario, config, Path(scratch))
         folder = Path(log_folder or scratch)
         fastest = {}
         for _ in range(config.trial_repeats):  # interleaved, fastest loop of each: noise only slows
