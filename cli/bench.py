@@ -209,7 +209,7 @@ def tradeoff(description, out_dir, task_scenario, task_trials, finger):
     penetration on a cylinder) and wall time per simulated second for each integrator x dt x
     substeps x segments; the Pareto front plotted. With --task, the settings that matter on a
     pick-and-place scenario too (integrator, step, contact iterations, friction anchors), where
-    friction decides (tradeoff_task.csv).
+    friction decides (tradeoff_task.csv, and tradeoff_task.png: the report's task panel).
 
     Example: softsim bench tradeoff descriptions/pneunet3.yaml --task scenarios/quick.yaml
     --task-trials 3 --no-finger
@@ -218,6 +218,8 @@ def tradeoff(description, out_dir, task_scenario, task_trials, finger):
     from softsim.bench.outputs import format_table, save_figure, write_csv
     from softsim.bench.rig import finger_model
     from softsim.bench.tradeoff import run_tradeoff, task_tradeoff
+    from softsim.report import figures as report_figures
+    from softsim.report.results import read_csv_rows
     from softsim.task.scenario import load_scenario
 
     finger_model(description)
@@ -234,7 +236,10 @@ def tradeoff(description, out_dir, task_scenario, task_trials, finger):
         click.echo(format_table(rows, list(rows[0])))
     if task is not None:
         task_rows = [r.as_dict() for r in task_tradeoff(task, task_trials)]
-        write_csv(out_dir / "tradeoff_task.csv", task_rows)
+        task_csv = write_csv(out_dir / "tradeoff_task.csv", task_rows)
+        # the report's task panel, drawn from the CSV as the report reads it
+        save_figure(report_figures.tradeoff_figure({"tradeoff_task": read_csv_rows(task_csv)}),
+                    out_dir / "tradeoff_task.png")
         click.echo(format_table(task_rows, list(task_rows[0])))
 
 

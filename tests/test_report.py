@@ -1,15 +1,21 @@
-"""softsim report: statistics, sections from minimal folders, and the default scenario's report in headless Chromium."""
+"""softsim report: statistics, sections from minimal folders, figures that read cleanly (labels apart, inside
+the picture, clear of the data), and the default scenario's report in headless Chromium."""
 
 from __future__ import annotations
 
 import base64
+import dataclasses
 import re
 import shutil
 import subprocess
 from pathlib import Path
 
+import numpy as np
+import pybullet as p
 import pytest
 from click.testing import CliRunner
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.text import Text
 
 from softsim.cli.main import cli
 from softsim.errors import SoftsimError
@@ -160,6 +166,114 @@ def test_tradeoff_figure_has_a_panel_per_bench_table_that_can_show_the_trade():
     figure = tradeoff_figure({"tradeoff": finger, "tradeoff_task": task, "peers": [{"peer": "MuJoCo"}]})
     axes = figure.get_axes()
     assert [a.get_title().split(" (")[0] for a in axes] == ["finger", "task"]  # peers lacks its columns
-    assert axes[0].get_xscale() == "log" and axes[0].texts[0].get_text() == "scaled 1/240 s x2, 10 seg"
+    assert axes[0].get_xscale() == "log" and axes[0].texts[0].get_text() == "1"
+    assert axes[0].get_legend().get_texts()[0].get_text() == "1  scaled 1/240 s x2, 10 seg"
     assert axes[1].lines[0].get_ydata()[0] == 100.0
     assert tradeoff_figure({"unrelated": [{"a": "1"}]}) is None
+
+
+def _inside(box, area) -> bool:
+    return area.x0 <= box.x0 and box.x1 <= area.x1 and area.y0 <= box.y0 and box.y1 <= area.y1
+
+
+def test_tradeoff_numbers_stay_apart_clear_of_the_points_and_inside_their_panels():
+    from softsim.report.figures import tradeoff_figure
+    from softsim.report.results import bench_tables
+
+    figure = tradeoff_figure(bench_tables(ROOT / "results" / "bench"))  # the shipped tables, clusters and all
+    figure.canvas.draw()
+    renderer = figure.canvas.get_renderer()
+    for axes in figure.get_axes():
+        labels = axes.texts
+        assert [t.get_text() for t in labels] == [str(k) for k in range(1, len(labels) + 1)]
+        boxes = [Text.get_window_extent(t, renderer) for t in labels]  # the number alone, not its leader line
+        points_px = axes.transData.transform([line.get_xydata()[0] for line in axes.lines])
+        area = axes.get_window_extent(renderer)
+        for k, box in enumerate(boxes):
+            assert _inside(box, area), (axes.get_title(), labels[k].get_text())
+            assert not any(box.overlaps(other) for other in boxes[k + 1:]), (axes.get_title(), labels[k].get_text())
+            assert not any(box.contains(x, y) for x, y in points_px), (axes.get_title(), labels[k].get_text())
+        key = axes.get_legend()
+        assert len(key.get_texts()) == len(labels) and _inside(key.get_window_extent(renderer), figure.bbox)
+
+
+def test_outcome_axis_counts_whole_trials():
+    from softsim.report.figures import outcome_figure
+
+    for trials in (1, 20):
+        figure = outcome_figure({"dwarf": {"success": trials}, "tap": {"success": trials - 1, "dropped": 1}})
+        FigureCanvasAgg(figure).draw()
+        ticks = figure.get_axes()[0].get_yticks()
+        assert len(ticks) >= 2 and all(float(t).is_integer() for t in ticks), ticks
+
+
+def test_close_events_share_a_phase_label():
+    from softsim.report.figures import _phase_labels
+
+    events = [(0.0, "wait"), (2.0, "lift"), (2.05, "outcome: diverged: joint speed"), (5.0, "release")]
+    assert _phase_labels(events, 8.0) == ([0.0, 2.0, 5.0], ["wait", "lift, outcome", "release"])
+
+
+def test_inner_force_legend_and_phases_are_clear_of_the_data(default_report):
+    from softsim.log.mcap_read import read_trial_log
+    from softsim.report.figures import inner_force_figure
+
+    figure = inner_force_figure(read_trial_log(default_report / "logs" / "0.mcap"))
+    canvas = FigureCanvasAgg(figure)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    heat, lines = figure.get_axes()[:2]
+    (phases,) = heat.child_axes
+    labels = [t for t in phases.get_xticklabels() if t.get_text()]
+    assert [t.get_text() for t in labels][:2] == ["wait", "approach"] and labels[-1].get_text() == "outcome"
+    boxes = [t.get_window_extent(renderer) for t in labels]
+    top = heat.get_window_extent(renderer).y1
+    for k, box in enumerate(boxes):
+        assert box.y0 >= top and not any(box.overlaps(other) for other in boxes[k + 1:]), labels[k].get_text()
+    assert lines.get_legend().get_window_extent(renderer).y0 >= lines.get_window_extent(renderer).y1
+
+
+def test_snapshot_camera_keeps_the_arm_gripper_and_object_in_view():
+    """Every link of the robot and the object, sampled through a trial, lands inside the picture."""
+    from softsim.report.snapshots import SnapshotObserver
+    from softsim.task.batch import expand_trials
+    from softsim.task.scenario import load_scenario
+    from softsim.task.trial import run_trial
+
+    class InView(SnapshotObserver):
+        """The camera of the snapshots, with each sample measured instead of rendered."""
+
+        def on_start(self, info, scene):
+            super().on_start(info, scene)
+            self.picture_from_world = np.array(self._projection).reshape(4, 4).T @ np.array(self._view).reshape(4, 4).T
+            self.farthest = 0.0  # largest |normalised device coordinate| seen: 1 is the picture's edge
+
+        def on_sample(self, time_s, scene):
+            links = range(-1, p.getNumJoints(scene.robot, physicsClientId=scene.client))
+            boxes = [p.getAABB(scene.robot, link, physicsClientId=scene.client) for link in links]
+            boxes += [p.getAABB(body, physicsClientId=scene.client) for body in scene.object_ids.values()]
+            corners = np.array([corner for box in boxes for corner in box])
+            clip = self.picture_from_world @ np.c_[corners, np.ones(len(corners))].T
+            self.farthest = max(self.farthest, float(np.abs(clip[:2] / clip[3]).max()))
+
+        def on_event(self, time_s, name, detail):
+            pass
+
+    scenario = load_scenario(ROOT / "scenarios" / "quick.yaml")
+    observer = InView(frame_period_s=0.1)
+    result = run_trial(scenario, expand_trials(scenario)[0], observers=(observer,))
+    assert result.outcome == "success", result.reason
+    assert 0.3 < observer.farthest < 1.0
+
+
+def test_bench_task_tradeoff_writes_the_reports_task_panel(tmp_path, monkeypatch):
+    from softsim.bench import tradeoff
+
+    row = tradeoff.TaskRow("scaled", 1 / 240, 1, 10, True, 5, 4, "missed 1, success 4", 5e-4, 0.02, 7.5)
+    monkeypatch.setattr(tradeoff, "task_tradeoff",  # the panel, not the eleven batches behind it
+                        lambda scenario, trials: [row, dataclasses.replace(row, friction_anchor=False)])
+    result = CliRunner().invoke(cli, ["bench", "tradeoff", str(ROOT / "descriptions" / "pneunet3.yaml"), "--task",
+                                      str(ROOT / "scenarios" / "quick.yaml"), "--no-finger", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "tradeoff_task.csv").is_file()
+    assert (tmp_path / "tradeoff_task.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -18,10 +18,12 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from softsim.cli.main import cli
 from softsim.errors import SoftsimError
-from softsim.report.sweep import read_sweep_results, requirement
+from softsim.report.sweep import read_sweep_results, requirement, section_figure, section_table
+from softsim.report.value_labels import point_label, value_label
 from softsim.sweep.executors import LocalExecutor, RayExecutor
 from softsim.sweep.points import WORKER_EXIT_ENV
 from softsim.sweep.runner import run_sweep
@@ -202,6 +204,58 @@ def test_report_shows_what_the_scene_requires(reference):
     # scaled inertia slows a finer chain more: the report says the finest point is no dynamic reference
     assert 0.0 < rows[1].first_mode_ratio < rows[0].first_mode_ratio < 0.9
     assert "Caution: the finest point is no reference for the fingers' dynamics" in text
+    assert "median slip in the palm (mm)" in text
+    assert all(0.0 <= r.median_slip_m < 0.05 for r in rows if r.successes)  # a held dwarf creeps millimetres
+
+
+def test_value_labels_read_as_settings():
+    assert value_label("dt_s", 0.004166666666666667) == "1/240 s"
+    assert value_label("robot.dt_s", 0.00625) == "1/160 s"
+    assert value_label("dt_s", 0.003) == "0.003 s"  # no whole fraction of a second
+    assert value_label("task.pressure_pa", 45000.0) == "45000" and value_label("friction", 0.1 + 0.2) == "0.3"
+    assert value_label("objects[0].mass_kg", 0.004166666666666667) == "0.004167"
+    assert value_label("x", 1.5e7) == "1.5e+07" and value_label("segments", 20) == "20"
+    assert value_label("world.box.position_m", [0.1, 0.2, 0.005]) == "[0.1, 0.2, 0.005]"
+    assert point_label(("robot.dt_s", "robot.friction_anchor"), (1 / 240, True), "\n") == \
+        "dt_s=1/240 s\nfriction_anchor=True"
+
+
+def _write_sweep_folder(folder: Path) -> Path:
+    """A two-parameter sweep's output as softsim sweep writes it, without running it."""
+    (folder / "sweep.yaml").write_text(
+        "name: contact\nparameters:\n- {path: robot.dt_s, column: dt_s}\n"
+        "- {path: robot.friction_anchor, column: friction_anchor}\npoints:\n"
+        "- {point: 0, values: [0.004166666666666667, true]}\n- {point: 1, values: [0.004166666666666667, false]}\n"
+        "- {point: 2, values: [0.00625, true]}\n- {point: 3, values: [0.00625, false]}\n")
+    (folder / "summary.csv").write_text(
+        "point,object,trials,successes,success_rate,ci_low,ci_high,median_wall_time_s\n"
+        "0,all,2,2,1.0,0.34,1.0,0.63\n1,all,2,2,1.0,0.34,1.0,0.61\n"
+        "2,all,2,2,1.0,0.34,1.0,0.41\n3,all,2,1,0.5,0.09,0.91,0.45\n")
+    (folder / "trials.csv").write_text(  # point 3's second trial measured no slip (it dropped its object)
+        "point,trial,slip_m,first_mode_ratio\n0,0,0.001,0.37\n0,1,0.002,0.37\n1,0,0.007,0.37\n1,1,0.009,0.37\n"
+        "2,0,0.003,0.26\n2,1,0.003,0.26\n3,0,0.008,0.26\n3,1,,0.26\n")
+    return folder
+
+
+def test_sweep_section_shows_steps_as_fractions_and_the_median_slip(tmp_path):
+    results = read_sweep_results(_write_sweep_folder(tmp_path))
+    header, rows = section_table(results)
+    slip = header.index("median slip in the palm (mm)")
+    assert [row[1] for row in rows] == ["1/240 s", "1/240 s", "1/160 s", "1/160 s"]
+    assert [row[slip] for row in rows] == ["1.50", "8.00", "3.00", "8.00"]  # a trial without a slip_m is left out
+    figure = section_figure(results)
+    success, slip_axes = figure.get_axes()[:2]  # then the wall time's twin axis
+    assert slip_axes.get_ylabel().startswith("median slip")
+    assert list(slip_axes.lines[0].get_ydata()) == pytest.approx([1.5, 8.0, 3.0, 8.0])
+    ticks = [t.get_text() for t in slip_axes.get_xticklabels()]
+    assert ticks[0] == "point 0\ndt_s=1/240 s\nfriction_anchor=True"
+    canvas = FigureCanvasAgg(figure)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    boxes = [t.get_window_extent(renderer) for t in slip_axes.get_xticklabels()]
+    assert not any(a.overlaps(b) for k, a in enumerate(boxes) for b in boxes[k + 1:])  # long labels stay apart
+    title = success.title.get_window_extent(renderer)
+    assert all(figure.bbox.x0 <= b.x0 and b.x1 <= figure.bbox.x1 for b in [*boxes, title])  # nothing cut off
 
 
 @pytest.mark.parametrize("name", ["sweep_segments.yaml", "sweep_pressure.yaml", "sweep_contact.yaml"])

@@ -15,13 +15,18 @@ import matplotlib
 
 matplotlib.use("Agg")
 import numpy as np  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
+from matplotlib.transforms import Bbox  # noqa: E402
 
 from softsim.log.colour_scale import ColourScale  # noqa: E402
 from softsim.log.mcap_read import TrialLog  # noqa: E402
 from softsim.physics.bending_map import BendingMap  # noqa: E402
 from softsim.report.snapshots import Frame  # noqa: E402
 from softsim.report.statistics import OUTCOMES, ObjectSuccess  # noqa: E402
+from softsim.report.value_labels import step_label  # noqa: E402
 
 OUTCOME_COLOURS = {"success": "#2ca02c", "dropped": "#ff7f0e", "missed": "#7f7f7f", "misplaced": "#bcbd22",
                    "diverged": "#d62728", "error": "#9467bd"}
@@ -65,6 +70,7 @@ def outcome_figure(counts: dict[str, dict[str, int]]) -> Figure:
             axes.bar(objects, values, bottom=bottom, label=outcome, color=OUTCOME_COLOURS[outcome])
             bottom += values
     axes.set_ylabel("trials")
+    axes.yaxis.set_major_locator(MaxNLocator(integer=True))  # trials come whole
     axes.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
     return figure
 
@@ -99,18 +105,42 @@ def inner_force_figure(log: TrialLog) -> Figure:
     heat.set_yticks(range(len(rotational)), [f"{j['finger']} s{j['segment']} {j['dof']}" for j in rotational],
                     fontsize=6)
     figure.colorbar(image, ax=heat, label=f"|elastic torque| (N m), {scale.colormap}")
-    for finger in dict.fromkeys(j["finger"] for j in rotational):
+    fingers = list(dict.fromkeys(j["finger"] for j in rotational))
+    for finger in fingers:
         columns = [k for k, j in enumerate(rotational) if j["finger"] == finger]
         lines.plot(log.time_s, torque_nm[:, columns].max(axis=1), label=finger)
-    for time_s, message in log.events:
+    event_times_s = [time_s for time_s, _ in log.events]
+    for time_s in event_times_s:
         for axes in (heat, lines):
             axes.axvline(time_s, color="white" if axes is heat else "grey", lw=0.6, ls=":")
-        lines.annotate(message.split(":")[0], (time_s, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
-                       rotation=90, va="top", ha="right")
+    span_s = [log.time_s[0], log.time_s[-1], *event_times_s]
+    lines.set_xlim(min(span_s), max(span_s))
+    # the phases name their lines above the heat map, clear of the data
+    times_s, names = _phase_labels(log.events, max(span_s) - min(span_s))
+    heat.secondary_xaxis("top").set_xticks(times_s, names, fontsize=7, rotation=90)
     lines.set_xlabel("simulated time (s)")
     lines.set_ylabel("peak per finger (N m)")
-    lines.legend(loc="upper left", fontsize=8)
+    lines.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=len(fingers), fontsize=8, frameon=False,
+                 borderaxespad=0.1)  # in a row above the curves
     return figure
+
+
+PHASE_LABEL_GAP = 0.02
+"""Events closer than this fraction of the trial share one label (e.g. an outcome right after a phase start)."""
+
+
+def _phase_labels(events: list[tuple[float, str]], span_s: float) -> tuple[list[float], list[str]]:
+    """Tick times (s) and names of a log's events: the name before any ":", close ones joined."""
+    times_s: list[float] = []
+    names: list[str] = []
+    for time_s, message in events:
+        name = message.split(":")[0]
+        if times_s and time_s - times_s[-1] < PHASE_LABEL_GAP * span_s:
+            names[-1] += f", {name}"
+        else:
+            times_s.append(time_s)
+            names.append(name)
+    return times_s, names
 
 
 def snapshot_strip(frames: list[Frame]) -> Figure:
@@ -145,14 +175,11 @@ class TradeoffPanel:
 def _step(row: dict[str, str]) -> str:
     """A row's integrator, step and substeps, e.g. "scaled 1/240 s x2"."""
     dt = _number(row.get("dt_s", ""))
-    step = f"1/{round(1 / dt)} s" if dt > 0 else ""
+    step = step_label(dt) if dt > 0 else ""
     substeps = row.get("substeps", "1")
     return " ".join(part for part in (row.get("integrator", ""), step, "" if substeps == "1" else f"x{substeps}")
                     if part)
 
-
-LABEL_OFFSETS_PT = (3, -9, 10, -16)
-"""Vertical offsets (points) that neighbouring labels of a trade-off panel take in turn."""
 
 TRADEOFF_PANELS = (
     TradeoffPanel("tradeoff", "finger (softsim bench tradeoff): worst error against the references",
@@ -171,39 +198,95 @@ TRADEOFF_PANELS = (
 
 def tradeoff_figure(bench: dict[str, list[dict[str, str]]]) -> Figure | None:
     """One panel per bench table of :data:`TRADEOFF_PANELS` found in ``bench`` (None when none
-    is): accuracy against the real-time factor on a log axis, faster to the right; each point
-    labelled by its setting, the rows the bench marks ``pareto`` ringed."""
+    is): accuracy against the real-time factor on a log axis, faster to the right. Points are
+    numbered from the slowest; a key beside each panel names their settings, and rings the rows
+    the bench marks ``pareto``."""
     panels = []
     for panel in TRADEOFF_PANELS:
         points = [(_from_row(panel.speed, r, math.nan), _from_row(panel.value, r, math.nan),
                    _from_row(panel.point, r, ""), r.get("pareto") == "True")
                   for r in bench.get(panel.table, [])]
-        points = [pt for pt in points if math.isfinite(pt[0]) and pt[0] > 0 and math.isfinite(pt[1])]
+        points = [(x, max(y, 1e-6) if panel.log_value else y, text, on_front)  # a log axis holds no zero
+                  for x, y, text, on_front in points if math.isfinite(x) and x > 0 and math.isfinite(y)]
         if points:
-            panels.append((panel, points))
+            panels.append((panel, sorted(points)))
     if not panels:
         return None
-    figure = Figure(figsize=(7, 3.6 * len(panels)), layout="constrained")
-    for axes, (panel, points) in zip(figure.subplots(len(panels), 1, squeeze=False)[:, 0], panels):
-        for k, (x, y, text, on_front) in enumerate(sorted(points)):
-            y = max(y, 1e-6) if panel.log_value else y
-            axes.plot(x, y, "o", color="tab:blue", markersize=4)
-            if on_front:
-                axes.plot(x, y, "o", markersize=10, markerfacecolor="none", markeredgecolor="tab:red")
-            # neighbours' labels take turns above and below, so close settings stay readable
-            axes.annotate(text, (x, y), fontsize=6, xytext=(3, LABEL_OFFSETS_PT[k % len(LABEL_OFFSETS_PT)]),
-                          textcoords="offset points")
-        axes.set_xscale("log")
-        if panel.log_value:
-            axes.set_yscale("log")
-        axes.set_title(panel.title, fontsize=9)
-        axes.set_xlabel("real-time factor (simulated s per wall s; faster to the right)")
-        axes.set_ylabel(panel.value_label)
-        if any(pt[3] for pt in points):
-            axes.plot([], [], "o", markersize=10, markerfacecolor="none", markeredgecolor="tab:red",
-                      label="on the Pareto front")
-            axes.legend(fontsize=7)
+    figure = Figure(figsize=(10, 3.8 * len(panels)), layout="constrained")
+    axes_of_panels = figure.subplots(len(panels), 1, squeeze=False)[:, 0]
+    for axes, (panel, points) in zip(axes_of_panels, panels):
+        _tradeoff_panel(axes, panel, points)
+    FigureCanvasAgg(figure).draw()  # the layout settles where the points land before their numbers go
+    for axes, (panel, points) in zip(axes_of_panels, panels):
+        _number_points(axes, [(x, y) for x, y, _, _ in points], [on_front for _, _, _, on_front in points])
     return figure
+
+
+PARETO_RING = dict(marker="o", markersize=10, markerfacecolor="none", markeredgecolor="tab:red", linestyle="none")
+
+
+def _tradeoff_panel(axes, panel: TradeoffPanel, points: list[tuple[float, float, str, bool]]) -> None:
+    """A panel's points, rings, axes and key (its numbers are placed once the layout is done)."""
+    for x, y, _, on_front in points:
+        axes.plot(x, y, "o", color="tab:blue", markersize=4)
+        if on_front:
+            axes.plot(x, y, **PARETO_RING)
+    axes.set_xscale("log")
+    if panel.log_value:
+        axes.set_yscale("log")
+    axes.margins(0.08)  # room for the rings and numbers of the outermost points
+    axes.set_title(panel.title, fontsize=9)
+    axes.set_xlabel("real-time factor (simulated s per wall s; faster to the right)")
+    axes.set_ylabel(panel.value_label)
+    # the key: number and setting, ringed where the point is on the Pareto front
+    handles = [Line2D([], [], **{**PARETO_RING, "markersize": 7}) if on_front else Line2D([], [], linestyle="none")
+               for _, _, _, on_front in points]
+    axes.legend(handles, [f"{k}  {text}" for k, (_, _, text, _) in enumerate(points, start=1)],
+                title="ringed: on the Pareto front" if any(on_front for *_, on_front in points) else None,
+                title_fontsize=7, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                frameon=False, handlelength=1.0, handletextpad=0.4, labelspacing=0.3, alignment="left")
+
+
+NUMBER_FONT_SIZE = 7
+NUMBER_OFFSETS_PT = tuple((radius * math.cos(math.radians(angle)), radius * math.sin(math.radians(angle)))
+                          for radius in (10, 14, 19, 25, 33, 44)
+                          for angle in (30, -30, 150, -150, 90, -90, 0, 180))
+"""Where a point's number may sit (points from the point), nearest first; a short line joins them."""
+CLEARANCE_PT = {False: 3.0, True: 5.5}
+"""Half the side of the square that numbers keep out of around a point, plain or ringed."""
+NUMBER_PADDING_PT = 2.0
+"""Space kept around each number, so that neighbours read apart."""
+
+
+def _number_points(axes, xy: list[tuple[float, float]], ringed: list[bool]) -> None:
+    """Write 1, 2, ... beside the points ``xy`` (data units) of a laid-out panel, each number in
+    the first place of NUMBER_OFFSETS_PT inside the axes and clear of every point (its ring, if
+    ``ringed``) and of the numbers before it (the least crowded place when none is)."""
+    renderer = axes.figure.canvas.get_renderer()
+    px_per_pt = axes.figure.dpi / 72.0
+    centres_px = axes.transData.transform(xy)
+    taken = [Bbox.from_bounds(x - half, y - half, 2 * half, 2 * half)
+             for (x, y), half in zip(centres_px, (CLEARANCE_PT[r] * px_per_pt for r in ringed))]
+    area = axes.get_window_extent(renderer)
+    for number, (point, centre) in enumerate(zip(xy, centres_px), start=1):
+        probe = axes.text(0, 0, str(number), fontsize=NUMBER_FONT_SIZE)
+        width, height = probe.get_window_extent(renderer).size + 2 * NUMBER_PADDING_PT * px_per_pt
+        probe.remove()
+
+        def box(offset_pt: tuple[float, float]) -> Bbox:
+            return Bbox.from_bounds(centre[0] + offset_pt[0] * px_per_pt - width / 2,
+                                    centre[1] + offset_pt[1] * px_per_pt - height / 2, width, height)
+
+        def crowding(offset_pt: tuple[float, float]) -> tuple[bool, int]:
+            place = box(offset_pt)
+            inside = area.x0 <= place.x0 and place.x1 <= area.x1 and area.y0 <= place.y0 and place.y1 <= area.y1
+            return not inside, place.count_overlaps(taken)
+
+        offset = min(NUMBER_OFFSETS_PT, key=crowding)  # the first of equals: the nearest
+        axes.annotate(str(number), point, xytext=offset, textcoords="offset points", ha="center", va="center",
+                      fontsize=NUMBER_FONT_SIZE, arrowprops=dict(arrowstyle="-", color="0.3", lw=0.6, shrinkA=1,
+                                                                 shrinkB=1.5))
+        taken.append(box(offset))
 
 
 def _from_row(extract: Callable[[dict[str, str]], Any], row: dict[str, str], missing: Any) -> Any:

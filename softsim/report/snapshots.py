@@ -3,7 +3,11 @@
 :class:`SnapshotObserver` is a trial observer: it renders one frame at every task event (the
 phase changes and the outcome) and, if ``frame_period_s`` is given, one every that many seconds
 of simulated time for an animation. The camera is fixed for the whole trial, aimed at the middle
-of the robot, the objects and the box as they stand when the trial starts.
+of the robot (every link), the objects and the box as they stand when the trial starts, far
+enough back that the sphere around their bounding box fits the picture. The sphere leaves room
+above the box for the arm to rise as it lifts and carries (4 cm over its start in the default
+scenario, whose box is 0.56 m high and sphere 0.51 m in radius), so the arm's tip, gripper and
+object stay in view through the trial.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from softsim.task.observer import SceneView, TrialInfo
 
 NO_SAMPLES_PERIOD_S = 1e6
 """Sample period asked of the trial loop when only event frames are wanted (one sample at most)."""
+VERTICAL_FIELD_OF_VIEW_DEG = 50.0
 
 
 @dataclass(frozen=True)
@@ -50,15 +55,17 @@ class SnapshotObserver:
     def on_start(self, info: TrialInfo, scene: SceneView) -> None:
         """Fix the camera on the scene as it stands now."""
         self._scene = scene
-        bodies = [scene.robot, *scene.object_ids.values()]
-        bodies += [body for name, body in scene.static_ids.items() if name == "box"]
-        corners = np.array([corner for body in bodies for corner in p.getAABB(body, physicsClientId=scene.client)])
-        low, high = corners.min(axis=0), corners.max(axis=0)
+        low, high = _scene_bounds(scene)
         target = (low + high) / 2.0
-        distance_m = 0.9 * float(np.linalg.norm(high - low)) + 0.2
+        radius_m = float(np.linalg.norm(high - low)) / 2.0
+        aspect = self.width_px / self.height_px
+        half_fov_rad = math.radians(VERTICAL_FIELD_OF_VIEW_DEG / 2.0)
+        if aspect < 1.0:  # a portrait picture is narrower across than up
+            half_fov_rad = math.atan(aspect * math.tan(half_fov_rad))
+        distance_m = radius_m / math.sin(half_fov_rad)  # the sphere touches the narrower edges
         self._view = p.computeViewMatrixFromYawPitchRoll(target.tolist(), distance_m, self.yaw_deg,
                                                          self.pitch_deg, 0.0, 2, physicsClientId=scene.client)
-        self._projection = p.computeProjectionMatrixFOV(50.0, self.width_px / self.height_px, 0.02,
+        self._projection = p.computeProjectionMatrixFOV(VERTICAL_FIELD_OF_VIEW_DEG, aspect, 0.02,
                                                         10.0 * distance_m, physicsClientId=scene.client)
 
     def on_sample(self, time_s: float, scene: SceneView) -> None:
@@ -80,6 +87,20 @@ class SnapshotObserver:
             self.width_px, self.height_px, self._view, self._projection, shadow=1,
             lightDirection=[0.5, -0.4, 1.0], renderer=p.ER_TINY_RENDERER, physicsClientId=self._scene.client)
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+
+
+def _scene_bounds(scene: SceneView) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest and highest corners (m) of the robot's links, the objects and the box.
+
+    pybullet's AABB of a body alone is its base link's: the arm's links are asked one by one.
+    """
+    client = scene.client
+    robot_links = range(-1, p.getNumJoints(scene.robot, physicsClientId=client))
+    boxes = [p.getAABB(scene.robot, link, physicsClientId=client) for link in robot_links]
+    boxes += [p.getAABB(body, physicsClientId=client) for body in scene.object_ids.values()]
+    boxes += [p.getAABB(body, physicsClientId=client) for name, body in scene.static_ids.items() if name == "box"]
+    corners = np.array([corner for box in boxes for corner in box])
+    return corners.min(axis=0), corners.max(axis=0)
 
 
 def write_gif(frames: list[Frame], path: Path, frame_period_s: float, speed_up: float = 1.0) -> Path:

@@ -1,8 +1,9 @@
-"""The report's sweep section: success and cost per point, and for a fidelity sweep what the scene requires.
+"""The report's sweep section: success, creep and cost per point, and for a fidelity sweep what the scene requires.
 
 A folder written by ``softsim sweep`` (it holds ``sweep.yaml``) gets this section first. Per
 point it shows success of all objects together with the 95 % Wilson interval (``summary.csv``'s
-``all`` rows) and the cost, the median wall time of a trial. When the sweep varies one fidelity
+``all`` rows), the median creep of the held object in the palm (``slip_m`` of ``trials.csv``)
+and the cost, the median wall time of a trial. When the sweep varies one fidelity
 knob (a field named in FIDELITY_FIELDS, e.g. the segments per finger), the finest setting is
 its largest value, and the section names the smallest value whose success rate lies within the
 finest's 95 % interval: the fidelity the scene requires, with its speed-up over the finest.
@@ -11,6 +12,7 @@ finest's 95 % interval: the fidelity the scene requires, with its speed-up over 
 from __future__ import annotations
 
 import math
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +25,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from ruamel.yaml import YAML  # noqa: E402
 
 from softsim.report.results import read_csv_rows  # noqa: E402
+from softsim.report.value_labels import point_label, tick_width_in, value_label  # noqa: E402
 from softsim.sweep import ALL_OBJECTS, SWEEP_YAML  # noqa: E402
 
 FIDELITY_FIELDS = ("segments",)
@@ -45,6 +48,7 @@ class SweepRow:
     ci_high: float
     median_wall_time_s: float
     first_mode_ratio: float  # median over the point's trials; NaN for folders from before the column
+    median_slip_m: float  # median over the point's trials that carried the object to the release; NaN if none did
 
     @property
     def value(self) -> Any:
@@ -76,6 +80,7 @@ def read_sweep_results(folder: str | Path) -> SweepResults | None:
     sweep = YAML(typ="safe", pure=True).load((folder / SWEEP_YAML).read_text(encoding="utf-8"))
     values = {p["point"]: tuple(p["values"]) for p in sweep["points"]}
     first_mode = _median_per_point(folder / "trials.csv", "first_mode_ratio")
+    slip_m = _median_per_point(folder / "trials.csv", "slip_m")
     rows = []
     for row in read_csv_rows(folder / "summary.csv", required=("point", "object", "trials", "successes")):
         if row["object"] != ALL_OBJECTS:
@@ -83,7 +88,8 @@ def read_sweep_results(folder: str | Path) -> SweepResults | None:
         number = int(row["point"])
         rows.append(SweepRow(number, values[number], int(row["trials"]), int(row["successes"]),
                              _number(row["success_rate"]), _number(row["ci_low"]), _number(row["ci_high"]),
-                             _number(row["median_wall_time_s"]), first_mode.get(number, math.nan)))
+                             _number(row["median_wall_time_s"]), first_mode.get(number, math.nan),
+                             slip_m.get(number, math.nan)))
     parameters = sweep["parameters"]
     return SweepResults(sweep["name"], tuple(p["column"] for p in parameters), tuple(p["path"] for p in parameters),
                         tuple(rows))
@@ -116,16 +122,18 @@ def requirement(rows: tuple[SweepRow, ...]) -> SweepRow | None:
 def section_text(results: SweepResults) -> list[str]:
     """The section's paragraphs."""
     text = [f"Sweep {results.name!r} over {', '.join(results.columns)}: success of all objects together per "
-            "point with its 95 % Wilson interval (summary.csv, object 'all'), and the cost, the median wall "
-            "time of one trial. Every point runs the same trial draws (same seeds), so points differ only "
-            "by their parameter values."]
+            "point with its 95 % Wilson interval (summary.csv, object 'all'), the median creep of the held "
+            "object in the palm over the trials that carried it (slip_m in trials.csv), and the cost, the "
+            "median wall time of one trial. Every point runs the same trial draws (same seeds), so points "
+            "differ only by their parameter values."]
     if results.fidelity:
         finest = max(results.rows, key=lambda r: r.value)
         needed = requirement(results.rows)
         speed_up = finest.median_wall_time_s / needed.median_wall_time_s
-        text.append(f"What the scene requires: {results.columns[0]} = {needed.value}, the smallest value whose "
-                    f"success rate ({100 * needed.rate:.0f} %) stays within the 95 % interval of the finest, "
-                    f"{finest.value} ({100 * finest.ci_low:.0f}-{100 * finest.ci_high:.0f} %), at "
+        column = results.columns[0]
+        text.append(f"What the scene requires: {column} = {value_label(column, needed.value)}, the smallest value "
+                    f"whose success rate ({100 * needed.rate:.0f} %) stays within the 95 % interval of the finest, "
+                    f"{value_label(column, finest.value)} ({100 * finest.ci_low:.0f}-{100 * finest.ci_high:.0f} %), at "
                     f"{needed.median_wall_time_s:.2f} s per trial against {finest.median_wall_time_s:.2f} s "
                     f"({speed_up:.1f}x faster). With few trials per point the intervals are wide: "
                     "this is an upper bound on the fidelity needed, not a proof that less would do.")
@@ -141,34 +149,59 @@ def section_text(results: SweepResults) -> list[str]:
 
 
 def section_table(results: SweepResults) -> tuple[list[str], list[list[str]]]:
-    """Header and rows: point, parameter values, successes / trials, rate (95 % CI), wall time per trial."""
-    header = ["point", *results.columns, "successes / trials", "rate (95 % CI)", "median wall time per trial (s)",
-              "first mode (x true)"]
-    rows = [[str(r.point), *(str(v) for v in r.values), f"{r.successes} / {r.trials}",
-             f"{100 * r.rate:.0f} % ({100 * r.ci_low:.0f}-{100 * r.ci_high:.0f} %)", f"{r.median_wall_time_s:.2f}",
-             f"{r.first_mode_ratio:.2f}" if math.isfinite(r.first_mode_ratio) else "-"]
+    """Header and rows: point, parameter values, successes / trials, rate (95 % CI), median slip (mm),
+    wall time per trial, first mode."""
+    header = ["point", *results.columns, "successes / trials", "rate (95 % CI)", "median slip in the palm (mm)",
+              "median wall time per trial (s)", "first mode (x true)"]
+    rows = [[str(r.point), *(value_label(c, v) for c, v in zip(results.columns, r.values)),
+             f"{r.successes} / {r.trials}", f"{100 * r.rate:.0f} % ({100 * r.ci_low:.0f}-{100 * r.ci_high:.0f} %)",
+             _cell(1e3 * r.median_slip_m), f"{r.median_wall_time_s:.2f}", _cell(r.first_mode_ratio)]
             for r in results.rows]
     return header, rows
 
 
+def _cell(value: float) -> str:
+    """A median to two decimals; "-" where the trials hold none."""
+    return f"{value:.2f}" if math.isfinite(value) else "-"
+
+
+TITLE_CHARACTERS = 70
+"""A longer title (a long sweep name) wraps onto more lines."""
+
+
 def section_figure(results: SweepResults) -> Figure:
-    """Success rate with 95 % intervals (left axis) and wall time per trial (right axis) per point."""
-    figure = Figure(figsize=(8, 4), layout="constrained")
-    axes = figure.add_subplot()
+    """Success rate with 95 % intervals (left axis) and wall time per trial (right axis) per point;
+    below it the median slip in the palm (mm), when the trials measured one."""
+    rows = results.rows
     one = len(results.columns) == 1
-    labels = [str(r.value) if one else str(r.point) for r in results.rows]
-    x = range(len(results.rows))
-    rate = [100 * r.rate for r in results.rows]
-    axes.errorbar(x, rate, yerr=[[max(0.0, 100 * (r.rate - r.ci_low)) for r in results.rows],  # rounded bounds
-                                 [max(0.0, 100 * (r.ci_high - r.rate)) for r in results.rows]],
-                  fmt="o", capsize=4, color="#1f77b4", label="success rate")
-    axes.set_ylim(-5, 105)
-    axes.set_ylabel("success rate (%), 95 % Wilson interval", color="#1f77b4")
-    axes.set_xticks(list(x), labels)
-    axes.set_xlabel(results.columns[0] if one else "point")
-    cost = axes.twinx()
-    cost.plot(list(x), [r.median_wall_time_s for r in results.rows], "s--", color="#d62728", label="wall time")
-    cost.set_ylabel("median wall time per trial (s)", color="#d62728")
+    # several parameters: one line each under the tick, with the point number of the table
+    labels = [point_label(results.columns, r.values) if one
+              else f"point {r.point}\n" + point_label(results.columns, r.values, "\n") for r in rows]
+    slip_mm = [1e3 * r.median_slip_m for r in rows]
+    with_slip = any(math.isfinite(s) for s in slip_mm)
+    width_in = max(8.0, len(rows) * max(0.8, tick_width_in(labels)) + 2.0)
+    figure = Figure(figsize=(width_in, 6.5 if with_slip else 4.0), layout="constrained")
+    panels = figure.subplots(2 if with_slip else 1, 1, sharex=True, squeeze=False,
+                             height_ratios=(3, 2) if with_slip else None)[:, 0]
+    x = list(range(len(rows)))
+    success = panels[0]
+    success.errorbar(x, [100 * r.rate for r in rows],
+                     yerr=[[max(0.0, 100 * (r.rate - r.ci_low)) for r in rows],  # rounded bounds
+                           [max(0.0, 100 * (r.ci_high - r.rate)) for r in rows]],
+                     fmt="o", capsize=4, color="#1f77b4")
+    success.set_ylim(-5, 105)
+    success.set_ylabel("success rate (%),\n95 % Wilson interval", color="#1f77b4")
+    cost = success.twinx()
+    cost.plot(x, [r.median_wall_time_s for r in rows], "s--", color="#d62728")
+    cost.set_ylabel("median wall time\nper trial (s)", color="#d62728")
     cost.set_ylim(bottom=0)
-    axes.set_title(f"{results.name}: success and cost per point")
+    if with_slip:
+        panels[1].plot(x, slip_mm, "D", color="#2ca02c")
+        panels[1].set_ylabel("median slip in\nthe palm (mm)", color="#2ca02c")
+        panels[1].set_ylim(bottom=0)
+        panels[1].grid(alpha=0.3)
+    panels[-1].set_xticks(x, labels, fontsize=9 if one else 8)
+    panels[-1].set_xlabel(results.columns[0] if one else ", ".join(results.columns))
+    title = f"{results.name}: success{', slip' if with_slip else ''} and cost per point"
+    success.set_title("\n".join(textwrap.wrap(title, TITLE_CHARACTERS)))
     return figure

@@ -6,6 +6,7 @@ Success is all objects together (the ``all`` rows of summary.csv); rates are sho
 from __future__ import annotations
 
 import io
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -15,22 +16,21 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from softsim.atomic_file import write_atomically  # noqa: E402
+from softsim.report.value_labels import point_label, tick_width_in, value_label  # noqa: E402
 
 SUCCESS_PNG = "success_rate.png"
 HEATMAP_PNG = "heatmap.png"
 FIGURE_DPI = 100
-
-
-def point_label(columns: tuple[str, ...], values: tuple) -> str:
-    """A point's values for an axis: the value alone for one parameter, ``name=value`` pairs otherwise."""
-    if len(columns) == 1:
-        return str(values[0])
-    return ", ".join(f"{c.rsplit('.', 1)[-1]}={v}" for c, v in zip(columns, values))
+TITLE_CHARACTERS_PER_IN = 9
+"""Characters of the title per inch of figure width; a longer title wraps."""
 
 
 def success_figure(sweep, points) -> Figure:
     """Success rate of every point (all objects), with its 95 % Wilson interval."""
-    figure = Figure(figsize=(max(5.0, 0.7 * len(points) + 2), 4), layout="constrained")
+    one = len(sweep.columns) == 1
+    labels = [point_label(sweep.columns, p.values, "\n") for p in points]  # several parameters: a line each
+    width_in = max(5.0, len(points) * max(0.7, tick_width_in(labels)) + 2)
+    figure = Figure(figsize=(width_in, 4), layout="constrained")
     axes = figure.add_subplot()
     x = np.arange(len(points))
     rate = np.array([100 * p.pooled.success_rate for p in points])
@@ -38,12 +38,12 @@ def success_figure(sweep, points) -> Figure:
     high = np.array([100 * p.pooled.ci_high for p in points])
     axes.errorbar(x, rate, yerr=np.maximum(0.0, [rate - low, high - rate]),  # Wilson bounds round past the rate at 0 and 1
                   fmt="o", capsize=4, color="#1f77b4")
-    axes.set_xticks(x, [point_label(sweep.columns, p.values) for p in points],
-                    rotation=0 if len(sweep.columns) == 1 else 30, ha="center" if len(sweep.columns) == 1 else "right")
-    axes.set_xlabel(sweep.columns[0] if len(sweep.columns) == 1 else "point")
-    axes.set_ylabel("success rate (%), 95 % Wilson interval")
+    axes.set_xticks(x, labels, fontsize=None if one else 8)
+    axes.set_xlabel(sweep.columns[0] if one else ", ".join(sweep.columns))
+    axes.set_ylabel("success rate (%),\n95 % Wilson interval")
     axes.set_ylim(-5, 105)
-    axes.set_title(f"{sweep.name}: success per point ({points[0].pooled.trials} trials per point)")
+    title = f"{sweep.name}: success per point ({points[0].pooled.trials} trials per point)"
+    axes.set_title("\n".join(textwrap.wrap(title, int(TITLE_CHARACTERS_PER_IN * width_in))), fontsize=11)
     axes.grid(alpha=0.3)
     return figure
 
@@ -58,8 +58,8 @@ def heatmap_figure(sweep, points) -> Figure:
                     layout="constrained")
     axes = figure.add_subplot()
     image = axes.imshow(grid, vmin=0, vmax=100, cmap="viridis", aspect="auto", origin="lower")
-    axes.set_xticks(range(len(second.values)), [str(v) for v in second.values])
-    axes.set_yticks(range(len(first.values)), [str(v) for v in first.values])
+    axes.set_xticks(range(len(second.values)), [value_label(second.column, v) for v in second.values])
+    axes.set_yticks(range(len(first.values)), [value_label(first.column, v) for v in first.values])
     axes.set_xlabel(second.column)
     axes.set_ylabel(first.column)
     for (i, j), value in np.ndenumerate(grid):
