@@ -97,6 +97,42 @@ def test_bad_outcome_is_located(tmp_path):
     assert "trials.csv:2" in str(error.value)
 
 
+SUMMARY_HEADER = "object,trials,successes\n"
+
+
+@pytest.mark.parametrize("damage, where, message", [
+    (lambda f: (f / "trials.csv").write_text(TRIALS_HEADER), "trials.csv", "no trial rows yet"),
+    (lambda f: (f / "trials.csv").write_bytes(b"\x00\xff\xfegarbage\n"), "trials.csv", "not UTF-8 text"),
+    (lambda f: (f / "trials.csv").write_text(TRIALS_HEADER + "0,dwarf,0,success\n1,dwarf,1,success,x\n"),
+     "trials.csv:2", "cells do not match the header"),
+    (lambda f: (f / "trials.csv").write_text("trial,object,seed,outcome,slip_m\n0,dwarf,0,success,abc\n"),
+     "trials.csv:2", "slip_m: 'abc' is not a number"),
+    (lambda f: (f / "summary.csv").write_text(SUMMARY_HEADER + "dwarf,one,1\n"), "summary.csv:2",
+     "trials: 'one' is not a whole number"),
+    (lambda f: (f / "summary.csv").write_text(SUMMARY_HEADER + "dwarf,1,2\n"), "summary.csv:2",
+     "2 successes of 1 trials"),
+    (lambda f: (f / "scenario.yaml").write_text("name: [\n"), "scenario.yaml:2", "malformed YAML"),
+])
+def test_a_damaged_results_folder_is_refused_at_its_line_and_nothing_is_written(tmp_path, damage, where, message):
+    """The report's images are written only once every section is made: a failure on the way
+    (here the calibration section's scenario.yaml, after the success and outcome figures) leaves
+    the folder as it was."""
+    results = write_trials(tmp_path / "r", {"dwarf": ["success", "dropped"]})
+    damage(results)
+    before = sorted(p.name for p in results.iterdir())
+    result = CliRunner().invoke(cli, ["report", str(results), "--no-snapshots", "--bench", str(tmp_path / "none")])
+    assert result.exit_code == 2, result.output
+    assert where in result.output and message in result.output and "Traceback" not in result.output
+    assert sorted(p.name for p in results.iterdir()) == before
+
+
+def test_a_trial_asked_for_that_has_no_log_is_an_error_naming_the_logged_ones(tmp_path):
+    results = write_trials(tmp_path / "r", {"dwarf": ["success"]})
+    result = CliRunner().invoke(cli, ["report", str(results), "--trial", "9", "--no-snapshots"])
+    assert result.exit_code == 2
+    assert "--trial: no log of trial 9" in result.output and "no trial was logged" in result.output
+
+
 @pytest.fixture(scope="module")
 def default_report(tmp_path_factory):
     """One trial per object of the default scenario, logged, and its report with a GIF."""

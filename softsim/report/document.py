@@ -17,6 +17,7 @@ from __future__ import annotations
 import base64
 import dataclasses
 import html
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,13 +26,14 @@ from ruamel.yaml import YAML
 
 import softsim
 from softsim.atomic_file import write_atomically
+from softsim.errors import SoftsimError
 from softsim.log.mcap_read import TrialLog, read_trial_log
 from softsim.physics.bending_map import load_calibration_file
 from softsim.physics.calibration import read_calibration_csv
 from softsim.report import figures
 from softsim.report.results import ResultsDir, bench_tables, find_baseline, read_results
 from softsim.report import sweep as sweep_report
-from softsim.report.snapshots import SnapshotObserver, write_gif
+from softsim.report.snapshots import SnapshotObserver, gif_bytes
 from softsim.report.statistics import OUTCOMES, outcome_counts, success_table, success_table_from_summary
 
 DEFAULT_CALIBRATION = Path(__file__).resolve().parents[2] / "descriptions" / "calibration" / "pneunet_default.yaml"
@@ -72,33 +74,33 @@ def build_report(results_dir: str | Path, baseline_dir: str | Path | None = None
         results = dataclasses.replace(results, summary=None)
     baseline = find_baseline(results, baseline_dir)
     out = results.path
-    written: list[Path] = []
-    sections = [_success_section(results, baseline, out, written), _outcome_section(results, out, written),
-                _calibration_section(results, out, written)]
+    images: dict[str, bytes] = {}  # file name -> content, written once every section is made
+    sections = [_success_section(results, baseline, images), _outcome_section(results, images),
+                _calibration_section(results, images)]
     if sweep is not None:
         section = Section(sweep_report.SECTION_TITLE, sweep_report.section_text(sweep), sweep_report.section_table(sweep))
-        section.images.append(_save(sweep_report.section_figure(sweep), out / "report_sweep.png", written,
+        section.images.append(_save(sweep_report.section_figure(sweep), "report_sweep.png", images,
                                     "success and cost per point"))
         sections.insert(0, section)
     log = _chosen_log(results, trial)
-    sections.append(_inner_force_section(log, out, written))
+    sections.append(_inner_force_section(log, images))
     if snapshots:
-        sections.append(_snapshot_section(results, log, gif, out, written))
+        sections.append(_snapshot_section(results, log, gif, images))
     bench = Path(bench_dir) if bench_dir is not None else results.path.resolve().parent / "bench"
-    sections.append(_tradeoff_section(bench, out, written))
+    sections.append(_tradeoff_section(bench, images))
     title = f"softsim report: {results.path.resolve().name}"
-    html_path = out / "report.html"
-    write_atomically(html_path, _html(title, sections, out).encode("utf-8"))
-    markdown_path = None
-    if markdown:
-        markdown_path = out / "report.md"
-        write_atomically(markdown_path, _markdown(title, sections).encode("utf-8"))
-    return ReportFiles(html_path, markdown_path, tuple(written))
+    page = _html(title, sections, images).encode("utf-8")
+    text = _markdown(title, sections).encode("utf-8") if markdown else None
+    # Only now is anything written: a report that fails on the way leaves the folder as it was.
+    written = tuple(write_atomically(out / name, content) for name, content in images.items())
+    html_path = write_atomically(out / "report.html", page)
+    markdown_path = write_atomically(out / "report.md", text) if text is not None else None
+    return ReportFiles(html_path, markdown_path, written)
 
 
 # --- sections ----------------------------------------------------------------------------------
 
-def _success_section(results: ResultsDir, baseline: ResultsDir | None, out: Path, written: list[Path]) -> Section:
+def _success_section(results: ResultsDir, baseline: ResultsDir | None, images: dict[str, bytes]) -> Section:
     tables = {"soft": _success_rows(results)}
     if baseline is not None:
         tables["rigid"] = _success_rows(baseline)
@@ -122,7 +124,7 @@ def _success_section(results: ResultsDir, baseline: ResultsDir | None, out: Path
                 cells += [f"{row.successes} / {row.trials}", f"{100 * row.rate:.0f} % ({100 * low:.0f}-{100 * high:.0f} %)"]
         rows.append(cells)
     section.table = (header, rows)
-    section.images.append(_save(figures.success_figure(tables), out / "report_success.png", written,
+    section.images.append(_save(figures.success_figure(tables), "report_success.png", images,
                                 "success rate per object"))
     return section
 
@@ -134,17 +136,17 @@ def _success_rows(results: ResultsDir):
     return success_table(results.trials)
 
 
-def _outcome_section(results: ResultsDir, out: Path, written: list[Path]) -> Section:
+def _outcome_section(results: ResultsDir, images: dict[str, bytes]) -> Section:
     counts = outcome_counts(results.trials)
     section = Section("Outcomes")
     section.text.append("How the trials ended: " + ", ".join(OUTCOMES) + " (definitions: softsim.task.trial).")
     section.table = (["object", *OUTCOMES], [[name, *(str(c[o]) for o in OUTCOMES)] for name, c in counts.items()])
-    section.images.append(_save(figures.outcome_figure(counts), out / "report_outcomes.png", written,
+    section.images.append(_save(figures.outcome_figure(counts), "report_outcomes.png", images,
                                 "outcome breakdown"))
     return section
 
 
-def _calibration_section(results: ResultsDir, out: Path, written: list[Path]) -> Section:
+def _calibration_section(results: ResultsDir, images: dict[str, bytes]) -> Section:
     section = Section("Calibration: pressure to bending")
     calibration_path = _calibration_file(results)
     if calibration_path is None:
@@ -164,11 +166,11 @@ def _calibration_section(results: ResultsDir, out: Path, written: list[Path]) ->
     if "provenance" in document:
         section.text.append(f"Provenance: {document['provenance']}")
     section.images.append(_save(figures.calibration_figure(pressure_pa, tip_angle_rad, bending_map, top_pa),
-                                out / "report_calibration.png", written, "calibration curve"))
+                                "report_calibration.png", images, "calibration curve"))
     return section
 
 
-def _inner_force_section(log: TrialLog | None, out: Path, written: list[Path]) -> Section:
+def _inner_force_section(log: TrialLog | None, images: dict[str, bytes]) -> Section:
     section = Section("Inner force over a trial")
     if log is None:
         section.text.append("No trial log (logs/*.mcap) in this folder.")
@@ -183,13 +185,13 @@ def _inner_force_section(log: TrialLog | None, out: Path, written: list[Path]) -
         f"{log.outcome or 'not recorded: the log was not closed'}), read back from logs/{log.path.name}: "
         "|elastic torque| of each segment's soft joint, the solver's -k (q - q_rest(P))"
         + (f", on the file's colour scale {scale.min_nm:.3g}-{scale.max_nm:.3g} N m ({scale.colormap})." if scale else "."))
-    section.images.append(_save(figures.inner_force_figure(log), out / "report_inner_force.png", written,
+    section.images.append(_save(figures.inner_force_figure(log), "report_inner_force.png", images,
                                 "inner force over time"))
     return section
 
 
-def _snapshot_section(results: ResultsDir, log: TrialLog | None, gif: bool, out: Path,
-                      written: list[Path]) -> Section:
+def _snapshot_section(results: ResultsDir, log: TrialLog | None, gif: bool,
+                      images: dict[str, bytes]) -> Section:
     section = Section("Snapshots of a trial")
     if log is None or results.scenario_path is None:
         section.text.append("Needs a trial log and the resolved scenario (scenario.yaml) in this folder.")
@@ -201,18 +203,17 @@ def _snapshot_section(results: ResultsDir, log: TrialLog | None, gif: bool, out:
         return section
     section.text.append(f"The trial re-run from scenario.yaml with its logged seed ({result}), one frame at "
                         "each phase start and at the outcome, rendered by pybullet's TinyRenderer.")
-    section.images.append(_save(figures.snapshot_strip(observer.event_frames), out / "report_snapshots.png",
-                                written, "phase snapshots"))
+    section.images.append(_save(figures.snapshot_strip(observer.event_frames), "report_snapshots.png",
+                                images, "phase snapshots"))
     if gif and observer.animation_frames:
-        path = write_gif(observer.animation_frames, out / "report_trial.gif", GIF_FRAME_PERIOD_S)
-        written.append(path)
-        section.images.append((path.name, "animation of the trial"))
+        images["report_trial.gif"] = gif_bytes(observer.animation_frames, GIF_FRAME_PERIOD_S)
+        section.images.append(("report_trial.gif", "animation of the trial"))
         section.text.append(f"Animation: {len(observer.animation_frames)} frames, one per "
                             f"{GIF_FRAME_PERIOD_S} s of simulated time, played in real time.")
     return section
 
 
-def _tradeoff_section(bench_dir: Path, out: Path, written: list[Path]) -> Section:
+def _tradeoff_section(bench_dir: Path, images: dict[str, bytes]) -> Section:
     section = Section("Speed and accuracy")
     tables = bench_tables(bench_dir)
     figure = figures.tradeoff_figure(tables) if tables else None
@@ -221,18 +222,26 @@ def _tradeoff_section(bench_dir: Path, out: Path, written: list[Path]) -> Sectio
         return section
     shown = [panel.table for panel in figures.TRADEOFF_PANELS if tables.get(panel.table)]
     section.text.append(f"From {bench_dir}: " + ", ".join(f"{name}.csv" for name in shown) + ".")
-    section.images.append(_save(figure, out / "report_tradeoff.png", written, "speed and accuracy trade-off"))
+    section.images.append(_save(figure, "report_tradeoff.png", images, "speed and accuracy trade-off"))
     return section
 
 
 # --- inputs ------------------------------------------------------------------------------------
 
 def _chosen_log(results: ResultsDir, trial: int | None) -> TrialLog | None:
-    """The log of ``trial`` (by its metadata), or the first log."""
+    """The log of ``trial`` (by its metadata), or the first log; a trial asked for that has no
+    log is an error naming the logged ones."""
+    logged = []
     for path in results.logs:
         log = read_trial_log(path)
-        if trial is None or log.metadata.get("softsim", {}).get("trial") == str(trial):
+        number = log.metadata.get("softsim", {}).get("trial")
+        if trial is None or number == str(trial):
             return log
+        logged.append(number)
+    if trial is not None:
+        have = f"logged: {', '.join(sorted(logged, key=int))}" if logged else "no trial was logged"
+        raise SoftsimError(f"no log of trial {trial} in {results.path / 'logs'} ({have}; "
+                           "logging.mcap_trials sets how many are)", field_path="--trial")
     return None
 
 
@@ -279,10 +288,12 @@ def _rerun(scenario_path: Path, log: TrialLog, observer: SnapshotObserver) -> st
 
 # --- output ------------------------------------------------------------------------------------
 
-def _save(figure: Figure, path: Path, written: list[Path], alt: str) -> tuple[str, str]:
-    figure.savefig(path, dpi=FIGURE_DPI)
-    written.append(path)
-    return path.name, alt
+def _save(figure: Figure, name: str, images: dict[str, bytes], alt: str) -> tuple[str, str]:
+    """Render ``figure`` as PNG into ``images`` under ``name``; the section's (name, alt text)."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=FIGURE_DPI)
+    images[name] = buffer.getvalue()
+    return name, alt
 
 
 _STYLE = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
@@ -291,7 +302,7 @@ th{background:#eee}td:first-child,th:first-child{text-align:left}img{max-width:1
 .note{color:#555;font-size:90%}"""
 
 
-def _html(title: str, sections: list[Section], folder: Path) -> str:
+def _html(title: str, sections: list[Section], images: dict[str, bytes]) -> str:
     """The report as one HTML page with its images inline (data URIs)."""
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">', f"<title>{html.escape(title)}</title>",
              f"<style>{_STYLE}</style></head><body>", f"<h1>{html.escape(title)}</h1>",
@@ -306,7 +317,7 @@ def _html(title: str, sections: list[Section], folder: Path) -> str:
             parts.append("</table>")
         for name, alt in section.images:
             mime = "image/gif" if name.endswith(".gif") else "image/png"
-            data = base64.b64encode((folder / name).read_bytes()).decode("ascii")
+            data = base64.b64encode(images[name]).decode("ascii")
             parts.append(f'<img src="data:{mime};base64,{data}" alt="{html.escape(alt)}">')
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"

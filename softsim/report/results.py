@@ -37,28 +37,74 @@ def read_results(path: str | Path) -> ResultsDir:
     if not trials_csv.is_file():
         raise SoftsimError("no trials.csv here: not a softsim results folder", Location(path))
     trials = read_csv_rows(trials_csv, required=("object", "outcome"))
+    if not trials:
+        raise SoftsimError("no trial rows yet (a batch killed or still running before its first trial?)",
+                           Location(trials_csv))
     for line, row in enumerate(trials, start=2):
         if row["outcome"] not in OUTCOMES:
             raise SoftsimError(f"outcome {row['outcome']!r} is not one of {', '.join(OUTCOMES)}",
                                Location(trials_csv, line), field_path="outcome")
+        _check_numbers(row, TRIAL_NUMBER_COLUMNS, Location(trials_csv, line))
     summary_csv = path / "summary.csv"
     summary = read_csv_rows(summary_csv, required=("object", "trials", "successes")) if summary_csv.is_file() else None
+    for line, row in enumerate(summary or (), start=2):
+        _check_counts(row, Location(summary_csv, line))
     scenario = path / SCENARIO_FILE
     return ResultsDir(path, trials, summary, scenario if scenario.is_file() else None,
                       tuple(sorted((path / "logs").glob("*.mcap"))))
 
 
 def read_csv_rows(path: Path, required: tuple[str, ...] = ()) -> list[dict[str, str]]:
-    """Rows of a CSV file as dicts; lines starting with ``#`` are notes; ``required`` columns checked."""
+    """Rows of a CSV file as dicts; lines starting with ``#`` are notes; ``required`` columns
+    checked. A row with more or fewer cells than the header is an error at its line, but for a
+    last line cut by a kill (no line end), which is left out as a resume leaves it out."""
     try:
-        lines = [line for line in path.read_text(encoding="utf-8").splitlines() if not line.startswith("#")]
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise SoftsimError(f"not UTF-8 text (byte {error.start}): not a table softsim wrote", Location(path)) from None
     except OSError as error:
         raise SoftsimError(f"cannot read: {error}", Location(path)) from None
-    reader = csv.DictReader(lines)
+    if text and not text.endswith("\n"):
+        text = text[:text.rfind("\n") + 1]
+    numbered = [(number, line) for number, line in enumerate(text.splitlines(), start=1) if not line.startswith("#")]
+    reader = csv.DictReader(line for _, line in numbered)
     missing = [name for name in required if name not in (reader.fieldnames or ())]
     if missing:
         raise SoftsimError(f"missing column(s) {', '.join(missing)}", Location(path, 1))
-    return list(reader)
+    rows = []
+    for row in reader:
+        if None in row or None in row.values():
+            line = numbered[reader.line_num - 1][0]
+            raise SoftsimError(f"this row's cells do not match the header's {len(reader.fieldnames)} "
+                               "columns: a cut or damaged row", Location(path, line))
+        rows.append(row)
+    return rows
+
+
+TRIAL_NUMBER_COLUMNS = ("trial", "seed", "grasp_time_s", "lift_height_m", "slip_m", "place_error_m",
+                        "peak_contact_force_n", "sim_time_s", "wall_time_s")
+"""Columns of trials.csv the report reads as numbers (empty or nan where they do not apply)."""
+
+
+def _check_numbers(row: dict[str, str], columns: tuple[str, ...], where: Location) -> None:
+    for column in columns:
+        text = row.get(column, "")
+        try:
+            float(text or "nan")
+        except ValueError:
+            raise SoftsimError(f"{text!r} is not a number", where, field_path=column) from None
+
+
+def _check_counts(row: dict[str, str], where: Location) -> None:
+    """A summary.csv row's trial and success counts: whole numbers, successes <= trials."""
+    counts = {}
+    for column in ("trials", "successes"):
+        if not row[column].isdigit():
+            raise SoftsimError(f"{row[column]!r} is not a whole number of trials", where, field_path=column)
+        counts[column] = int(row[column])
+    if counts["successes"] > counts["trials"]:
+        raise SoftsimError(f"{counts['successes']} successes of {counts['trials']} trials", where,
+                           field_path="successes")
 
 
 def find_baseline(results: ResultsDir, baseline: str | Path | None) -> ResultsDir | None:
