@@ -61,9 +61,21 @@ def _settings(integrator: str, dt_s: float, substeps: int) -> SolverSettings:
 def _emit(record: dict, table: str, as_json: bool) -> None:
     if as_json:
         click.echo(table, err=True)
-        click.echo(json.dumps(record))
+        click.echo(json.dumps(_json_safe(record), allow_nan=False))
     else:
         click.echo(table)
+
+
+def _json_safe(value):
+    """``value`` with every NaN or infinity as null: JSON has no such numbers (Python's json
+    writes NaN, which strict parsers refuse)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 @click.group()
@@ -138,6 +150,12 @@ def frequency(description, finger, integrator, dt_s, substeps, segments, out_dir
         raise SoftsimError("must be >= 0", field_path="--damping-ratio")
     model = _model(description, finger, segments, damping_ratio=damping_ratio)
     result = free_vibration(model, _settings(integrator, dt_s, substeps), duration_s)
+    if not math.isfinite(result.frequency_hz):
+        why = (f"at damping ratio {damping_ratio:g} the finger does not oscillate" if damping_ratio >= 1 else
+               f"the first mode (about {result.predicted_hz:.3g} Hz as modelled) needs over "
+               f"{2 / result.predicted_hz:.2g} s for two cycles")
+        raise SoftsimError(f"the tip did not cross its mean twice in {duration_s:g} s: {why}",
+                           field_path="--damping-ratio" if damping_ratio >= 1 else "--duration")
     row = {
         "integrator": integrator, "dt_s": dt_s, "substeps": substeps,
         "segments": model.spec.segments, "frequency_hz": result.frequency_hz,

@@ -82,6 +82,26 @@ def test_a_bench_that_diverges_says_how_when_and_where_without_a_traceback(tmp_p
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("arguments, message", [
+    (["frequency", DESCRIPTION, "--duration", "0.05"], "--duration: the tip did not cross its mean twice"),
+    (["frequency", DESCRIPTION, "--damping-ratio", "5"], "--damping-ratio: the tip did not cross its mean twice"),
+    (["deflection", DESCRIPTION, "--pressure", "1e9"], "above the channel's maximum of 60000 Pa"),
+])
+def test_a_bench_that_cannot_measure_what_was_asked_says_why(tmp_path, arguments, message):
+    result = CliRunner().invoke(cli, ["bench", *arguments, "--json", "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2, result.output
+    assert message in result.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_json_output_has_no_nan():
+    from softsim.cli.bench import _json_safe
+
+    record = {"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": -float("inf")}, "e": "x", "f": 2}
+    assert json.loads(json.dumps(_json_safe(record), allow_nan=False)) == {
+        "a": None, "b": [1.0, None], "c": {"d": None}, "e": "x", "f": 2}
+
+
 def test_missing_description_is_a_clear_error(tmp_path):
     result = CliRunner().invoke(cli, ["bench", "deflection", str(tmp_path / "none.yaml"),
                                       "--tip-force", "1", "--out", str(tmp_path / "out")])

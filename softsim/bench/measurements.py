@@ -15,6 +15,7 @@ import numpy as np
 import pybullet as p
 
 from softsim.bench.rig import FingerModel, FingerRig
+from softsim.errors import SoftsimError
 from softsim.physics import references
 from softsim.physics.solver import SolverSettings
 from softsim.world.contact import PadContact
@@ -58,6 +59,10 @@ def deflection(model: FingerModel, settings: SolverSettings, tip_force_n: float 
     length, ei = model.length_m, model.bending_stiffness_nm2
     alpha = tip_force_n * length**2 / ei
     with FingerRig(model, settings) as rig:
+        most_pa = float(rig.solver.channels.max_pressure_pa[0])
+        if pressure_pa > most_pa:  # the channel would clamp it: the arc compared would not be the one asked
+            raise SoftsimError(f"{pressure_pa:g} Pa is above the channel's maximum of {most_pa:g} Pa",
+                               field_path="pressure_pa")
         rig.set_tip_force(tip_force_n)
         rig.solver.channels.set_pressure([pressure_pa])
         start = time.perf_counter()
