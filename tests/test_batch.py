@@ -12,7 +12,9 @@ import time
 from pathlib import Path
 
 import pytest
+from click.testing import CliRunner
 
+from softsim.cli.main import cli
 from softsim.errors import SoftsimError
 from softsim.task.batch import expand_trials, run_batch, wilson_interval
 from softsim.task.scenario import load_scenario
@@ -178,3 +180,58 @@ def test_default_scenario_full_batch(tmp_path):
     summary = run_batch(scenario, tmp_path, workers=2, progress=False)
     assert all(o.success_rate >= 0.9 for o in summary.objects), summary.objects
     assert _table(tmp_path / "trials.csv") == _table(EXAMPLES / "conveyor_pick_place" / "trials.csv")
+
+
+def _results_folder(folder: Path, scenario, trials: int, row_object: str | None = None) -> Path:
+    """A folder as ``softsim run --trials N`` leaves it after one finished trial (its row made
+    up, nothing simulated); ``row_object`` puts another object in the row."""
+    from softsim.task.batch import csv_text
+    from softsim.task.scenario import dump_scenario, with_overrides
+    from softsim.task.trial import TrialResult
+
+    spec = expand_trials(scenario, trials=trials)[0]
+    row = {name: "" for name in TrialResult.columns()}
+    row.update(trial="0", object=row_object or spec.object_name, seed=str(spec.seed), outcome="success")
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "scenario.yaml").write_text(dump_scenario(with_overrides(scenario, trials), relative_to=folder.resolve()))
+    (folder / "trials.csv").write_text(csv_text(TrialResult.columns(), [row]))
+    return folder
+
+
+def _files(folder: Path) -> dict[str, str]:
+    return {p.name: p.read_text() for p in sorted(folder.iterdir())}
+
+
+def test_resume_refuses_rows_without_their_scenario(quick, tmp_path):
+    """Rows with no scenario.yaml beside them could be any scenario's: refused, nothing written."""
+    out = _results_folder(tmp_path / "out", quick, trials=1)
+    (out / "scenario.yaml").unlink()
+    before = _files(out)
+    result = CliRunner().invoke(cli, ["run", str(QUICK), "--trials", "1", "--out", str(out), "--resume",
+                                      "--no-log", "--no-progress"])
+    assert result.exit_code == 2, result.output
+    assert result.output.strip().splitlines()[-1] == (
+        f"error: {out / 'scenario.yaml'}: --resume: scenario.yaml is missing, so nothing says which input the rows "
+        "of trials.csv came from: resume only a folder as it was written, or use another --out")
+    assert _files(out) == before
+
+
+def test_resume_refuses_a_row_another_scenario_would_have_produced(quick, tmp_path):
+    out = _results_folder(tmp_path / "out", quick, trials=1, row_object="lion")
+    before = _files(out)
+    with pytest.raises(SoftsimError) as raised:
+        run_batch(quick, out, workers=1, trials=1, resume=True, progress=False)
+    assert str(raised.value) == (f"{out / 'trials.csv'}: --resume: the row of trial 0 has object 'lion' where this "
+                                 "input's has object 'dwarf': the rows come from another input; use another --out")
+    assert _files(out) == before
+
+
+def test_run_refuses_a_sweep_folder_plainly(quick, tmp_path):
+    (tmp_path / "sweep.yaml").write_text("name: any\n")
+    (tmp_path / "trials.csv").write_text("point,trial\n0,0\n")
+    for resume in (True, False):
+        with pytest.raises(SoftsimError) as raised:
+            run_batch(quick, tmp_path, workers=1, trials=1, resume=resume, progress=False)
+        assert str(raised.value) == (f"{tmp_path / 'sweep.yaml'}: --out: this folder holds a sweep's results, "
+                                     "not a run's: use another --out")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.yaml", "trials.csv"]

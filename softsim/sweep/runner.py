@@ -3,7 +3,8 @@
 Results go to an output folder:
 
 - ``sweep.yaml``: the resolved sweep (base scenario with every default, parameters, points);
-  ``--resume`` refuses a folder whose sweep.yaml differs;
+  ``--resume`` refuses rows beside a differing or missing sweep.yaml, rows this sweep would not
+  have produced, and a ``softsim run`` folder (:func:`softsim.task.batch.prepare_output`);
 - ``trials.csv``: one row per trial of every point: ``point``, one column per parameter, the
   columns of ``softsim run``'s trials.csv, then ``attempts`` (how many times the trial was
   started) and ``retry_reason`` (why it was restarted, empty when it was not). Appended and
@@ -45,17 +46,18 @@ from softsim.task.batch import (
     ObjectSummary,
     ResultFiles,
     csv_text,
+    expand_trials,
+    prepare_output,
     read_complete_rows,
+    summarise,
     summary_columns,
     summary_row,
-    expand_trials,
-    summarise,
+    trial_cells,
     trial_row,
 )
 from softsim.task.scenario import ObjectConfig, dump_scenario
 from softsim.task.trial import TrialResult, TrialSpec
 from softsim.task.workers import MAX_ATTEMPTS, map_with_retries
-
 
 
 @dataclass(frozen=True)
@@ -99,7 +101,7 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, executor, resume: bool = False,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     keys = [(task.point, spec) for task in sweep.tasks for spec in expand_trials(task.scenario)]
-    done = _prepare_output(sweep, out_dir, resume, {(p, s.trial) for p, s in keys})
+    done = _prepare_output(sweep, out_dir, resume, keys)
     todo = [(p, s) for p, s in keys if (p, s.trial) not in done]
     retried = _run(sweep, todo, out_dir / TRIALS_CSV, executor, progress, len(keys), len(done), max_attempts)
     rows = _read_rows(out_dir / TRIALS_CSV, trial_columns(sweep))
@@ -132,24 +134,17 @@ def dump_sweep(sweep: Sweep) -> str:
     return stream.getvalue()
 
 
-def _prepare_output(sweep: Sweep, out_dir: Path, resume: bool, keys: set[tuple[int, int]]) -> dict:
+def _prepare_output(sweep: Sweep, out_dir: Path, resume: bool, keys: list[tuple[int, TrialSpec]]) -> dict:
     """Write sweep.yaml and a clean trials.csv; return the rows kept from an earlier run."""
-    text = dump_sweep(sweep)
-    sweep_path = out_dir / SWEEP_YAML
-    trials_path = out_dir / TRIALS_CSV
-    columns = trial_columns(sweep)
-    done: dict = {}
-    if resume and trials_path.is_file():
-        if sweep_path.is_file() and sweep_path.read_text(encoding="utf-8") != text:
-            raise SoftsimError("this folder holds a different sweep; resume with the same sweep file",
-                               Location(sweep_path), "--resume")
-        done = {k: v for k, v in _read_rows(trials_path, columns).items() if k in keys}
-    elif trials_path.is_file() and _read_rows(trials_path, columns):
-        raise SoftsimError("this folder already holds results; use --resume to complete them or another --out",
-                           Location(trials_path), "--out")
-    write_atomically(sweep_path, text.encode())
-    write_atomically(trials_path, csv_text(columns, [done[k] for k in sorted(done)]).encode())
-    return done
+    values = {point.point: _value_cells(sweep, point.values) for point in sweep.points}
+    expected = {(p, s.trial): {**values[p], **trial_cells(s)} for p, s in keys}
+    return prepare_output(out_dir, SWEEP_YAML, dump_sweep(sweep), trial_columns(sweep), ("point", "trial"),
+                          expected, resume)
+
+
+def _value_cells(sweep: Sweep, values: tuple[Any, ...]) -> dict[str, str]:
+    """A point's parameter cells, by column."""
+    return dict(zip(sweep.columns, map(value_text, values)))
 
 
 def _read_rows(path: Path, columns: tuple[str, ...]) -> dict[tuple[int, int], dict]:
@@ -177,7 +172,7 @@ def _run(sweep: Sweep, todo: list[tuple[int, TrialSpec]], trials_path: Path, exe
                 point, spec = todo[outcome.index]
                 result = trial_row(outcome, spec)
                 retried += bool(outcome.retry_reason)
-                writer.writerow({"point": str(point), **dict(zip(sweep.columns, map(value_text, values[point]))),
+                writer.writerow({"point": str(point), **_value_cells(sweep, values[point]),
                                  **result, "attempts": str(outcome.attempts), "retry_reason": outcome.retry_reason})
                 stream.flush()
                 bar.update(1)
@@ -202,7 +197,7 @@ def _summary_table_columns(sweep: Sweep) -> tuple[str, ...]:
 def _summary_rows(sweep: Sweep, points: Iterable[PointSummary]) -> list[dict[str, str]]:
     rows = []
     for point in points:
-        head = {"point": str(point.point), **dict(zip(sweep.columns, map(value_text, point.values)))}
+        head = {"point": str(point.point), **_value_cells(sweep, point.values)}
         rows += [{**head, **summary_row(summary)} for summary in (point.pooled, *point.objects)]
     return rows
 

@@ -16,9 +16,12 @@ field path with its values::
 A path starting with ``description.`` names a field of the robot description the scenario
 references; any other path names a field of the scenario itself. List items are written
 ``objects[0].mass_kg``. :func:`load_sweep` checks everything before any trial runs: the file's
-fields, that every path exists, every range is non-empty, and that every point gives a valid
-scenario and description whose waypoints are within reach. Each problem is reported at the
-sweep file's ``file:line:col`` of the value that causes it.
+fields, that the points are at most ``MAX_POINTS`` (counted before any is made), that every
+path exists and no two parameters set the same field, every range is non-empty, that no
+description field swept is replaced by the scenario's ``robot.overrides``, and that every point
+gives a valid scenario and description that pass ``softsim run``'s checks (grasp pressures
+within the channels' maxima, waypoints within reach). Each problem is reported at the sweep
+file's ``file:line:col`` of the value that causes it.
 """
 
 from __future__ import annotations
@@ -38,8 +41,7 @@ from softsim.source import (
     FieldPath, SourceDocument, StrictModel, dump_model, format_field_path, load_document, validate,
 )
 from softsim.sweep.points import Point, PointTask, description_file
-from softsim.task.planner import check_reach
-from softsim.task.scenario import Scenario, load_scenario
+from softsim.task.scenario import OVERRIDDEN_FIELDS, DescriptionOverrides, Scenario, check_with_robot, load_scenario
 from softsim.task.trial import TrialResult
 
 DESCRIPTION_PREFIX = "description"
@@ -48,6 +50,10 @@ _PART_PATTERN = re.compile(r"[A-Za-z_]\w*|\[\d+\]")
 RESERVED_COLUMNS = ("point", "attempts", "retry_reason", *TrialResult.columns())
 RANGE_EPSILON = 1e-9
 """Relative slack for ``stop`` to count as reached by ``start + k step``."""
+MAX_POINTS = 10_000
+"""Most points a sweep may have. Each is checked (reach: tens of milliseconds) before any trial
+runs, and each then runs its trials (a second or more each), so more points is a mistyped range
+rather than a plan: refused from the counts alone, before any value is made or checked."""
 
 
 class RangeSpec(StrictModel):
@@ -65,17 +71,25 @@ class RangeSpec(StrictModel):
         if self.step is not None:
             if self.step == 0:
                 raise ValueError("step must not be 0")
-            if (self.stop - self.start) / self.step < 0:
+            steps = (self.stop - self.start) / self.step
+            if steps < 0:
                 raise ValueError(f"empty range: stepping {self.step} from {self.start} never reaches {self.stop}")
+            if not math.isfinite(steps):  # the span overflows a float: no count to give
+                raise ValueError(f"stepping {self.step} from {self.start} to {self.stop} gives too many values")
         if self.num == 1 and self.start != self.stop:
             raise ValueError("num 1 needs start == stop")
         return self
 
+    def count(self) -> int:
+        """How many values the range has (without making them)."""
+        if self.num is not None:
+            return self.num
+        return math.floor((self.stop - self.start) / self.step * (1 + RANGE_EPSILON) + RANGE_EPSILON) + 1
+
     def values(self) -> tuple[float | int, ...]:
         """The range's values (ints when start, stop and step are whole numbers)."""
         if self.step is not None:
-            count = math.floor((self.stop - self.start) / self.step * (1 + RANGE_EPSILON) + RANGE_EPSILON) + 1
-            values = [self.start + k * self.step for k in range(count)]
+            values = [self.start + k * self.step for k in range(self.count())]
         else:
             span = self.stop - self.start
             values = [self.start + span * k / (self.num - 1) if self.num > 1 else self.start
@@ -100,6 +114,15 @@ class ParameterSpec(StrictModel):
         if (self.values is None) == (self.range is None):
             raise ValueError("give exactly one of values or range")
         return self
+
+    @property
+    def source(self) -> str:
+        """The field that gives the values: ``values`` or ``range``."""
+        return "values" if self.values is not None else "range"
+
+    def count(self) -> int:
+        """How many values the parameter has (without making a range's)."""
+        return len(self.values) if self.values is not None else self.range.count()
 
 
 class SweepFile(StrictModel):
@@ -153,6 +176,7 @@ def load_sweep(path: str | Path) -> Sweep:
     """Read, validate and expand a sweep file; check every point before any trial runs."""
     document = load_document(path)
     spec = validate(SweepFile, document)
+    combos = _combinations(spec, document)
     base = load_scenario(existing_file(document, ("scenario",), "scenario file", spec.scenario))
     update = {k: v for k, v in (("trials_per_object", spec.trials_per_object), ("seed", spec.seed)) if v is not None}
     base = base.model_copy(update=update)
@@ -161,7 +185,7 @@ def load_sweep(path: str | Path) -> Sweep:
     description_data = _absolute_paths(loaded.description.model_dump(mode="json"), loaded.directory)
     parameters = tuple(_parameter(index, entry, document, base_data, description_data)
                        for index, entry in enumerate(spec.parameters))
-    combos = _combinations(spec, parameters, document)
+    _check_distinct(parameters, spec, document)
     points, tasks = [], []
     for number, combo in enumerate(combos):
         point = Point(number, tuple(parameters[i].values[k] for i, k in enumerate(combo)))
@@ -227,16 +251,65 @@ def _check_exists(field_path: FieldPath, data: Any, text: str, document: SourceD
         current = current[part]
 
 
-def _combinations(spec: SweepFile, parameters: tuple[Parameter, ...], document: SourceDocument) -> list[tuple[int, ...]]:
-    """Value indices of every point: the cartesian product (last parameter fastest) or a zip."""
-    counts = [len(p.values) for p in parameters]
+def _combinations(spec: SweepFile, document: SourceDocument) -> list[tuple[int, ...]]:
+    """Value indices of every point: the cartesian product (last parameter fastest) or a zip.
+
+    Counted first, from the parameters' value counts: past ``MAX_POINTS`` it is an error at the
+    parameter with the most values.
+    """
+    entries = spec.parameters
+    counts = [entry.count() for entry in entries]
     if spec.combine == "zip":
         for index, count in enumerate(counts):
             if count != counts[0]:
                 raise document.error(("parameters", index), f"combine: zip needs equal numbers of values "
-                                     f"({parameters[0].path} has {counts[0]}, {parameters[index].path} has {count})")
-        return [(k,) * len(parameters) for k in range(counts[0])]
+                                     f"({entries[0].path} has {counts[0]}, {entries[index].path} has {count})")
+    total = counts[0] if spec.combine == "zip" else math.prod(counts)
+    if total > MAX_POINTS:
+        largest = counts.index(max(counts))
+        grid = f" ({' x '.join(map(str, counts))})" if spec.combine == "grid" and len(counts) > 1 else ""
+        raise document.error(("parameters", largest, entries[largest].source),
+                             f"the sweep would have {total} points{grid}; at most {MAX_POINTS} are allowed: "
+                             "take a coarser step or fewer values")
+    if spec.combine == "zip":
+        return [(k,) * len(counts) for k in range(total)]
     return list(itertools.product(*(range(c) for c in counts)))
+
+
+def _check_distinct(parameters: tuple[Parameter, ...], spec: SweepFile, document: SourceDocument) -> None:
+    """Raise at a parameter that sets a field an earlier one sets (or one inside it, or around
+    it), or whose column an earlier one has: the last value would win, or the tables would have
+    two columns of one name."""
+    for index, parameter in enumerate(parameters):
+        for earlier_index, earlier in enumerate(parameters[:index]):
+            if parameter.target == earlier.target and _overlaps(parameter.field_path, earlier.field_path):
+                raise document.error(("parameters", index, "path"), f"{parameter.path!r} overlaps parameters"
+                                     f"[{earlier_index}] ({earlier.path!r}): both set the same field, the last value "
+                                     "would win")
+            if parameter.column == earlier.column:
+                where = "column" if spec.parameters[index].column is not None else "path"
+                raise document.error(("parameters", index, where), f"parameters[{earlier_index}] has the column "
+                                     f"{parameter.column!r} too; give one of them another column name")
+
+
+def _overlaps(path: FieldPath, other: FieldPath) -> bool:
+    """Whether one field path is the other or inside it (an ``int`` in ``other`` stands for any index)."""
+    return all(part == pattern or (pattern is int and isinstance(part, int)) for part, pattern in zip(path, other))
+
+
+def _check_not_overridden(parameters: tuple[Parameter, ...], overrides: DescriptionOverrides,
+                          document: SourceDocument) -> None:
+    """Raise at a description parameter the scenario's ``robot.overrides`` replace: sweeping it
+    would change nothing (the overrides are applied after the description)."""
+    for index, parameter in enumerate(parameters):
+        if parameter.target != "description":
+            continue
+        for name, fields in OVERRIDDEN_FIELDS.items():
+            value = getattr(overrides, name)
+            if value is not None and any(_overlaps(parameter.field_path, field) for field in fields):
+                raise document.error(("parameters", index, "path"), f"the scenario's robot.overrides.{name} "
+                                     f"({value!r}) replaces {parameter.path!r}, so sweeping it changes nothing: "
+                                     f"sweep robot.overrides.{name} instead, or drop the override")
 
 
 def _value_mark(document: SourceDocument, parameter: int, value: int) -> tuple[int, int]:
@@ -270,7 +343,8 @@ def _point_task(point: Point, parameters: tuple[Parameter, ...], marks: dict, do
     marks_here = {p.field_path: marks[p.field_path] for p in parameters if p.target == "scenario"}
     synthetic = _synthetic_document(document, scenario_data, marks_here)
     scenario = validate(Scenario, synthetic)
-    check_reach(scenario, synthetic)
+    _check_not_overridden(parameters, scenario.robot.overrides, document)
+    check_with_robot(scenario, synthetic)
     return PointTask(point.point, scenario, description_yaml)
 
 

@@ -14,7 +14,10 @@ Each trial's seed comes from the scenario seed and the trial index alone
 (``numpy.random.SeedSequence([seed, trial])``), and a trial is a pure function of the resolved
 scenario and its spec, so the tables are identical (wall-clock column aside) for any number of
 workers and after any ``resume``. ``resume=True`` reads the rows already in ``trials.csv``
-(a torn last line from a kill is dropped), keeps them, and runs only the missing trials.
+(a torn last line from a kill is dropped), keeps them, and runs only the missing trials. It
+keeps only rows this scenario would have produced: beside the same ``scenario.yaml`` (rows
+without one are refused: nothing says where they came from), each with its trial's object and
+seed; a sweep's folder is refused. :func:`prepare_output` does this for ``softsim sweep`` too.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ import numpy as np
 
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location, SoftsimError
+from softsim.sweep import SWEEP_YAML
 from softsim.task.observer import TrialInfo
 from softsim.task.planner import ArmPlan, plan_for
 from softsim.task.scenario import Scenario, dump_scenario, with_overrides
@@ -41,6 +45,8 @@ from softsim.task.workers import JobOutcome, LocalExecutor, WorkerDied, map_with
 TRIALS_CSV = "trials.csv"
 SUMMARY_CSV = "summary.csv"
 SCENARIO_YAML = "scenario.yaml"
+RECORDS = {SCENARIO_YAML: "a run's", SWEEP_YAML: "a sweep's"}
+"""The record file each kind of output folder holds (its resolved input), and how messages name that kind."""
 WILSON_Z = 1.959963984540054  # two-sided 95 %
 
 ObserverFactory = Callable[[TrialInfo], list]
@@ -133,7 +139,7 @@ def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume:
     specs = expand_trials(scenario)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    done = _prepare_output(scenario, out_dir, resume, {s.trial for s in specs})
+    done = _prepare_output(scenario, out_dir, resume, specs)
     todo = [s for s in specs if s.trial not in done]
     _run(scenario, todo, out_dir / TRIALS_CSV, workers, observer_factory, progress, len(specs), len(done))
     rows = _read_rows(out_dir / TRIALS_CSV)
@@ -147,23 +153,67 @@ def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume:
     return BatchSummary(out_dir, tuple(objects), tuple(ordered), len(todo), len(done))
 
 
-def _prepare_output(scenario: Scenario, out_dir: Path, resume: bool, trials: set[int]) -> dict[int, dict]:
+def _prepare_output(scenario: Scenario, out_dir: Path, resume: bool, specs: list[TrialSpec]) -> dict[int, dict]:
     """Write scenario.yaml and a clean trials.csv; return the rows kept from an earlier run."""
-    scenario_path = out_dir / SCENARIO_YAML
-    scenario_text = dump_scenario(scenario, relative_to=out_dir.resolve())
+    return prepare_output(out_dir, SCENARIO_YAML, dump_scenario(scenario, relative_to=out_dir.resolve()),
+                          TrialResult.columns(), ("trial",), {s.trial: trial_cells(s) for s in specs}, resume)
+
+
+def trial_cells(spec: TrialSpec) -> dict[str, str]:
+    """The cells of a trial's row its spec alone decides: a kept row must have them."""
+    return {"object": spec.object_name, "seed": str(spec.seed)}
+
+
+def prepare_output(out_dir: Path, record: str, record_text: str, columns: tuple[str, ...],
+                   key_columns: tuple[str, ...], expected: dict, resume: bool) -> dict:
+    """Write the folder's record (``record_text``, the resolved input, to the file ``record``) and a
+    clean trials.csv holding the rows kept from an earlier run; return those rows by key.
+
+    ``expected`` maps every trial's key to the cells its row must have (:func:`trial_cells`). Rows
+    are kept only with ``resume``, only beside the same record, and only if each is a row this
+    input would have produced; anything else is refused before a file is touched.
+    """
+    _refuse_other_kind(out_dir, record)
+    record_path = out_dir / record
     trials_path = out_dir / TRIALS_CSV
-    done: dict[int, dict] = {}
-    if resume and trials_path.is_file():
-        if scenario_path.is_file() and scenario_path.read_text(encoding="utf-8") != scenario_text:
-            raise SoftsimError("this folder holds a different scenario (or trial count or seed); "
-                               "resume with the same ones", Location(scenario_path), "--resume")
-        done = {k: v for k, v in _read_rows(trials_path).items() if k in trials}
-    elif trials_path.is_file() and _read_rows(trials_path):
+    rows = read_complete_rows(trials_path, columns, key_columns)
+    if rows and not resume:
         raise SoftsimError("this folder already holds results; use --resume to complete them or another --out",
                            Location(trials_path), "--out")
-    write_atomically(scenario_path, scenario_text.encode())
-    write_atomically(trials_path, csv_text(TrialResult.columns(), [done[k] for k in sorted(done)]).encode())
+    if rows and not record_path.is_file():
+        raise SoftsimError(f"{record} is missing, so nothing says which input the rows of trials.csv came from: "
+                           "resume only a folder as it was written, or use another --out",
+                           Location(record_path), "--resume")
+    if rows and record_path.read_text(encoding="utf-8") != record_text:
+        raise SoftsimError(f"this folder holds a different {record_path.stem} (or trial count or seed); "
+                           "resume with the same ones", Location(record_path), "--resume")
+    done = {key: row for key, row in rows.items() if key in expected}
+    for key, row in done.items():
+        _check_kept_row(key, row, expected[key], key_columns, trials_path)
+    write_atomically(record_path, record_text.encode())
+    write_atomically(trials_path, csv_text(columns, [done[k] for k in sorted(done)]).encode())
     return done
+
+
+def _refuse_other_kind(out_dir: Path, record: str) -> None:
+    """Raise if the folder holds another kind's results (a run's when a sweep writes, or the reverse)."""
+    for other, kind in RECORDS.items():
+        if other != record and (out_dir / other).is_file():
+            raise SoftsimError(f"this folder holds {kind} results, not {RECORDS[record]}: use another --out",
+                               Location(out_dir / other), "--out")
+
+
+def _check_kept_row(key, row: dict[str, str], cells: dict[str, str], key_columns: tuple[str, ...],
+                    trials_path: Path) -> None:
+    """Raise unless a kept row has the cells its trial's spec gives."""
+    wrong = {column: value for column, value in cells.items() if row[column] != value}
+    if wrong:
+        keys = key if isinstance(key, tuple) else (key,)
+        trial = " ".join(f"{column} {value}" for column, value in zip(key_columns, keys))
+        got = ", ".join(f"{column} {row[column]!r}" for column in wrong)
+        want = ", ".join(f"{column} {value!r}" for column, value in wrong.items())
+        raise SoftsimError(f"the row of {trial} has {got} where this input's has {want}: the rows come from "
+                           "another input; use another --out", Location(trials_path), "--resume")
 
 
 def _read_rows(path: Path) -> dict[int, dict]:

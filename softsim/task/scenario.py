@@ -5,11 +5,11 @@ A scenario names the robot description (and the fidelity knobs that override it)
 pressure profile, timing), the randomisation ranges, the number of trials and the seed, and what
 to log. It is read with :func:`softsim.source.load_model`'s machinery, so every mistake is
 reported as ``file:line:col: field.path: message``; :func:`load_scenario` then checks what field
-types cannot (the description and object files exist, the objects are known, the box and the
-waypoints are within the arm's reach) before any trial runs, and returns the *resolved*
-scenario: paths absolute, defaults filled. :func:`dump_scenario` writes it back as YAML, which
-``softsim run`` copies next to its results, its paths relative to that folder; loading that copy
-gives the same scenario.
+types cannot (the description and object files exist, the objects are known, the grasp pressures
+are within the channels' maxima, the box and the waypoints are within the arm's reach) before any
+trial runs, and returns the *resolved* scenario: paths absolute, defaults filled.
+:func:`dump_scenario` writes it back as YAML, which ``softsim run`` copies next to its results,
+its paths relative to that folder; loading that copy gives the same scenario.
 
 All quantities are SI (m, kg, s, Pa, rad). Format reference: ``docs/scenarios.md``.
 """
@@ -45,6 +45,16 @@ class DescriptionOverrides(StrictModel):
         None, gt=0, description="Distance of the finger roots from the palm axis (m)."
     )
     palm_radius_m: float | None = Field(None, gt=0, description="Radius of a cylinder palm (m).")
+
+
+OVERRIDDEN_FIELDS = {
+    "segments": (("gripper", "fingers", "template", "segments"), ("gripper", "fingers", int, "segments")),
+    "dofs": (("gripper", "fingers", "template", "dofs"), ("gripper", "fingers", int, "dofs")),
+    "finger_radius_m": (("gripper", "fingers", "radius_m"), ("gripper", "fingers", int, "radius_m")),
+    "palm_radius_m": (("gripper", "palm", "radius_m"),),
+}
+"""The description fields each of :class:`DescriptionOverrides` replaces, as
+``softsim.world.scene.compile_robot`` applies them (``int``: any finger of a list)."""
 
 
 class RobotConfig(StrictModel):
@@ -272,13 +282,36 @@ def load_scenario(path: str | Path) -> Scenario:
     The reach checks (box and waypoints within the arm's reach, IK residual) load the robot in a
     private pybullet client, so this takes a fraction of a second.
     """
-    from softsim.task.planner import check_reach  # the planner needs the resolved scenario
-
     document = load_document(path)
     scenario = validate(Scenario, document)
     scenario = _resolve(scenario, document)
-    check_reach(scenario, document)
+    check_with_robot(scenario, document)
     return scenario
+
+
+def check_with_robot(scenario: Scenario, document: SourceDocument) -> None:
+    """The checks that need the compiled robot: grasp pressures within the channels' limits, then
+    reach. A sweep runs them on every point."""
+    from softsim.task.planner import check_reach  # the planner needs the resolved scenario
+    from softsim.world.scene import compile_robot  # cached: the reach checks use the same model
+
+    _check_pressures(scenario, compile_robot(scenario.robot).channels, document)
+    check_reach(scenario, document)
+
+
+def _check_pressures(scenario: Scenario, channels, document: SourceDocument) -> None:
+    """Raise at the first grasp pressure above a channel's maximum (every channel gets the grasp
+    pressure, which the channel would clamp to its maximum without a word)."""
+    lowest = min(channels, key=lambda channel: channel.max_pressure_pa)
+    pressures = [(("objects", i, "pressure_pa"), o.pressure_pa) for i, o in enumerate(scenario.objects)
+                 if o.pressure_pa is not None]
+    if len(pressures) < len(scenario.objects):  # some object grasps at the task's pressure
+        pressures.insert(0, (("task", "pressure_pa"), scenario.task.pressure_pa))
+    for where, pressure_pa in pressures:
+        if pressure_pa > lowest.max_pressure_pa:
+            raise document.error(where, f"{pressure_pa:g} Pa is above the maximum of the description's channel "
+                                 f"{lowest.name!r} (max_pressure_pa {lowest.max_pressure_pa:g} Pa), which would "
+                                 "clamp it")
 
 
 def _resolve(scenario: Scenario, document: SourceDocument) -> Scenario:
