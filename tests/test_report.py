@@ -4,6 +4,7 @@ the picture, clear of the data), and the default scenario's report in headless C
 from __future__ import annotations
 
 import base64
+import math
 import dataclasses
 import re
 import shutil
@@ -20,7 +21,8 @@ from matplotlib.text import Text
 from softsim.cli.main import cli
 from softsim.errors import SoftsimError
 from softsim.report.document import build_report
-from softsim.report.statistics import success_table, wilson_interval
+from softsim.report.statistics import success_table
+from softsim.task.batch import wilson_interval
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
@@ -44,7 +46,7 @@ def test_wilson_interval_known_values():
     assert low == pytest.approx(0.2993, abs=1e-4) and high == pytest.approx(0.7007, abs=1e-4)
     assert wilson_interval(0, 20) == (0.0, pytest.approx(0.1611, abs=1e-4))
     assert wilson_interval(20, 20)[0] == pytest.approx(0.8389, abs=1e-4)
-    assert wilson_interval(0, 0) == (0.0, 1.0)
+    assert all(math.isnan(bound) for bound in wilson_interval(0, 0))  # no trials, no interval
 
 
 def test_success_table_counts_per_object_and_all():

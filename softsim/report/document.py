@@ -34,7 +34,8 @@ from softsim.report import figures
 from softsim.report.results import ResultsDir, bench_tables, find_baseline, read_results
 from softsim.report import sweep as sweep_report
 from softsim.report.snapshots import SnapshotObserver, gif_bytes
-from softsim.report.statistics import OUTCOMES, outcome_counts, success_table, success_table_from_summary
+from softsim.report.statistics import outcome_counts, success_table, success_table_from_summary
+from softsim.task.trial import OUTCOMES
 
 DEFAULT_CALIBRATION = Path(__file__).resolve().parents[2] / "descriptions" / "calibration" / "pneunet_default.yaml"
 GIF_FRAME_PERIOD_S = 0.1

@@ -25,7 +25,8 @@ from softsim.log.colour_scale import ColourScale  # noqa: E402
 from softsim.log.mcap_read import TrialLog  # noqa: E402
 from softsim.physics.bending_map import BendingMap  # noqa: E402
 from softsim.report.snapshots import Frame  # noqa: E402
-from softsim.report.statistics import OUTCOMES, ObjectSuccess  # noqa: E402
+from softsim.report.statistics import ObjectSuccess  # noqa: E402
+from softsim.task.trial import OUTCOMES  # noqa: E402
 from softsim.report.value_labels import step_label  # noqa: E402
 
 OUTCOME_COLOURS = {"success": "#2ca02c", "dropped": "#ff7f0e", "missed": "#7f7f7f", "misplaced": "#bcbd22",
@@ -49,7 +50,7 @@ def success_figure(tables: dict[str, list[ObjectSuccess]]) -> Figure:
         yerr = np.maximum(0.0, [rate - low, high - rate])
         axes.errorbar(x, rate, yerr=yerr, fmt="none", ecolor="black", capsize=3)
         for xi, top, row in zip(x, high, rows):  # the counts over each interval: a 0 % bar shows none
-            if row:
+            if row and row.trials:
                 axes.text(xi, top + 1.0, f"{row.successes}/{row.trials}", ha="center", va="bottom", fontsize=7)
     axes.set_xticks(np.arange(len(objects)), objects)
     axes.set_ylim(0, 108)

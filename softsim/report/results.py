@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from softsim.errors import Location, SoftsimError
-from softsim.report.statistics import OUTCOMES
+from softsim.task.trial import OUTCOMES
 
 SCENARIO_FILE = "scenario.yaml"
 BASELINE_SUBFOLDER = "rigid"

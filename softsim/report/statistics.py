@@ -9,19 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-Z_95 = 1.959963984540054
-OUTCOMES = ("success", "dropped", "missed", "misplaced", "diverged", "error")
-
-
-def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (low, high); (0, 1) for no trials."""
-    if trials == 0:
-        return 0.0, 1.0
-    rate = successes / trials
-    denominator = 1.0 + z * z / trials
-    centre = (rate + z * z / (2 * trials)) / denominator
-    half = z * math.sqrt(rate * (1 - rate) / trials + z * z / (4 * trials * trials)) / denominator
-    return max(0.0, centre - half), min(1.0, centre + half)
+from softsim.task.batch import wilson_interval
+from softsim.task.trial import OUTCOMES
 
 
 @dataclass(frozen=True)
