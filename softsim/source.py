@@ -2,15 +2,21 @@
 
 softsim's input files (robot descriptions, scenarios) are YAML read in three steps:
 
-1. :func:`load_document` parses the text with ruamel.yaml. Any explicit YAML tag (``!!python/...``,
-   ``!!str``, ``!custom``) is refused at the tag's position before anything is constructed, so a
-   file can never build a Python object or run code. Malformed YAML and duplicate keys are refused
-   at the offending mark. The result is plain Python data (dict, list, str, int, float, bool,
-   None) together with the line and column of every key and value.
+1. :func:`load_document` reads the file as UTF-8 (:func:`read_text`: a byte that is not UTF-8 is
+   refused at its line and column) and parses it with ruamel.yaml. Any explicit YAML tag
+   (``!!python/...``, ``!!str``, ``!custom``) is refused at the tag's position before anything is
+   constructed, so a file can never build a Python object or run code; so is an alias that would
+   expand the document past :data:`MAX_EXPANDED_VALUES` values (a "billion laughs" file would
+   otherwise take forever to turn into plain data). Malformed YAML and duplicate keys are
+   refused at the offending mark. The result is plain Python data (dict, list, str, int, float,
+   bool, None) together with the line and column of every key and value.
 2. :func:`validate` checks the data against a :class:`StrictModel` subclass and turns the first
    pydantic error into a :class:`~softsim.errors.SoftsimError` such as
    ``robot.yaml:12:7: gripper.fingers[1].length_m: must be > 0``.
 3. :func:`load_model` does both.
+
+Other user files (CSV data, URDF) are read with :func:`read_text` too, so every input file gets
+the same errors for a missing file or one that is not UTF-8 text.
 """
 
 from __future__ import annotations
@@ -24,7 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, GetCoreSchemaHandler, ValidationError
+from pydantic_core import CoreSchema, PydanticKnownError, core_schema
 from ruamel.yaml import YAML
 from ruamel.yaml.comments import CommentedMap, CommentedSeq
 from ruamel.yaml.error import MarkedYAMLError, YAMLError
@@ -42,15 +49,57 @@ from softsim.errors import Location, SoftsimError
 FieldPath = tuple[str | int, ...]
 ModelT = TypeVar("ModelT", bound=BaseModel)
 ROOT_FIELD = "document"  # the field path shown for problems with the file as a whole
+MAX_EXPANDED_VALUES = 100_000
+"""Most values (keys, scalars, lists, mappings) a YAML document may hold once its aliases are
+expanded; the largest shipped file holds a few hundred."""
+
+
+def _refusing_booleans_as_numbers(schema: Any, model_cls: type) -> Any:
+    """``schema`` with every int and float check preceded by a refusal of booleans.
+
+    Nested StrictModels are left as they are: their own schema has been through here already.
+    """
+    if isinstance(schema, list):
+        return [_refusing_booleans_as_numbers(item, model_cls) for item in schema]
+    if not isinstance(schema, dict):
+        return schema
+    if schema.get("type") == "model" and schema.get("cls") is not model_cls:
+        return schema
+    result = {key: value if key in ("metadata", "serialization") else _refusing_booleans_as_numbers(value, model_cls)
+              for key, value in schema.items()}
+    if result.get("type") in _BOOLEAN_CHECKS:
+        return core_schema.no_info_before_validator_function(_BOOLEAN_CHECKS[result["type"]], result)
+    return result
+
+
+def _boolean_check(error_type: str):
+    """A before-validator raising pydantic's own ``error_type`` for a boolean, so the error is
+    located and worded like any other wrong type."""
+
+    def refuse_boolean(value: Any) -> Any:
+        if isinstance(value, bool):
+            raise PydanticKnownError(error_type)
+        return value
+
+    return refuse_boolean
+
+
+_BOOLEAN_CHECKS = {"int": _boolean_check("int_type"), "float": _boolean_check("float_type")}
 
 
 class StrictModel(BaseModel):
     """Base of every softsim input model: unknown fields are errors, instances are frozen.
 
-    NaN and infinity are refused too: no physical quantity in an input file may be either.
+    NaN and infinity are refused too: no physical quantity in an input file may be either. So is
+    a boolean where a number is expected (pydantic would read ``true`` as 1); an int is still a
+    good float.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: type[BaseModel], handler: GetCoreSchemaHandler) -> CoreSchema:
+        return _refusing_booleans_as_numbers(handler(source), cls)
 
 
 def format_field_path(path: Sequence[str | int]) -> str:
@@ -95,16 +144,33 @@ class SourceDocument:
         return SoftsimError(message, self.locate(path, key=key), format_field_path(path) or ROOT_FIELD)
 
 
-def load_document(path: str | Path) -> SourceDocument:
-    """Read a YAML file as plain data with positions; refuse tags, duplicate keys, bad syntax."""
+def read_text(path: str | Path) -> str:
+    """The text of a user's file, decoded as UTF-8 (a leading byte-order mark dropped).
+
+    A missing or unreadable file is a SoftsimError at the file; a byte that is not UTF-8 is one
+    at its line and column (the column counts characters, as editors do).
+    """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = path.read_bytes()
     except FileNotFoundError:
         raise SoftsimError("file does not exist", Location(path)) from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise SoftsimError(f"cannot read file: {error}", Location(path)) from None
-    return parse_document(text, path)
+    except OSError as error:
+        raise SoftsimError(f"cannot read file: {error.strerror or error}", Location(path)) from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        good = data[:error.start].decode("utf-8-sig")
+        line_start = good.rfind("\n") + 1
+        where = Location(path, good.count("\n") + 1, len(good) - line_start + 1)
+        raise SoftsimError(f"not UTF-8 text (byte 0x{data[error.start]:02x} at offset {error.start}); "
+                           "save the file as UTF-8", where, ROOT_FIELD) from None
+
+
+def load_document(path: str | Path) -> SourceDocument:
+    """Read a YAML file as plain data with positions; refuse tags, alias bombs, duplicate keys,
+    bad syntax and bytes that are not UTF-8."""
+    return parse_document(read_text(path), path)
 
 
 def parse_document(text: str, path: str | Path) -> SourceDocument:
@@ -113,7 +179,7 @@ def parse_document(text: str, path: str | Path) -> SourceDocument:
     yaml = YAML(typ="rt", pure=True)
     yaml.allow_duplicate_keys = False
     try:
-        _refuse_tags(yaml, text, path)
+        _check_events(yaml, text, path)
         root = yaml.load(text)
     except MarkedYAMLError as error:
         mark = error.problem_mark or error.context_mark
@@ -128,18 +194,51 @@ def parse_document(text: str, path: str | Path) -> SourceDocument:
     return SourceDocument(path, data, document.value_marks, document.key_marks)
 
 
-def _refuse_tags(yaml: YAML, text: str, path: Path) -> None:
-    """Raise at the first explicitly tagged node; runs on parser events, before construction."""
+def _check_events(yaml: YAML, text: str, path: Path) -> None:
+    """Raise at the first explicitly tagged node, or at the alias that expands the document past
+    MAX_EXPANDED_VALUES; runs on parser events, before construction."""
     tracker = _EventPaths()
+    sizes = _ExpandedSizes()
     for event in yaml.parse(text):
         node_path = tracker.path_of(event)
+        mark = event.start_mark
         if isinstance(event, (ScalarEvent, CollectionStartEvent)) and event.tag is not None:
-            mark = event.start_mark
             raise SoftsimError(
                 f"YAML tags are not allowed (found {str(event.tag)!r}); write plain values",
                 Location(path, mark.line + 1, mark.column + 1),
                 format_field_path(node_path) or ROOT_FIELD,
             )
+        if sizes.add(event) > MAX_EXPANDED_VALUES and isinstance(event, AliasEvent):
+            raise SoftsimError(
+                f"the document holds more than {MAX_EXPANDED_VALUES} values once its aliases are "
+                f"expanded (alias *{event.anchor} repeats its anchor's content); write fewer aliases",
+                Location(path, mark.line + 1, mark.column + 1),
+                format_field_path(node_path) or ROOT_FIELD,
+            )
+
+
+class _ExpandedSizes:
+    """Counts the values a document holds with every alias replaced by its anchor's content."""
+
+    def __init__(self) -> None:
+        self.total = 0
+        self._anchor_sizes: dict[str, int] = {}
+        self._open: list[tuple[str | None, int]] = []  # per open collection: anchor, total before it
+
+    def add(self, event: Any) -> int:
+        """Count one parser event; return the running total."""
+        if isinstance(event, CollectionEndEvent):
+            anchor, total_before = self._open.pop()
+            if anchor is not None:
+                self._anchor_sizes[anchor] = self.total - total_before
+        elif isinstance(event, CollectionStartEvent):
+            self._open.append((event.anchor, self.total))
+            self.total += 1
+        elif isinstance(event, AliasEvent):
+            self.total += self._anchor_sizes.get(event.anchor, 1)
+        elif isinstance(event, ScalarEvent):
+            self.total += 1
+        return self.total
 
 
 class _EventPaths:
@@ -239,9 +338,13 @@ def load_model(model_cls: type[ModelT], path: str | Path) -> ModelT:
 
 
 def _first_error(error: ValidationError, document: SourceDocument) -> SoftsimError:
-    """Turn pydantic's first error entry into a located SoftsimError in plain words."""
+    """Turn pydantic's first error entry into a located SoftsimError in plain words.
+
+    An unknown field goes first: a misspelt required field is also a missing one, and the
+    misspelling is what to fix.
+    """
     entries = error.errors(include_url=False)
-    entry = entries[0]
+    entry = next((e for e in entries if e["type"] == "extra_forbidden"), entries[0])
     kind = entry["type"]
     path = _data_path(entry["loc"], document.data, missing=kind == "missing")
     message = _plain_message(entry)
@@ -303,9 +406,9 @@ def _plain_message(entry: dict[str, Any]) -> str:
         return f"must be one of {ctx.get('expected')} (got {value!r})"
     if kind in ("float_type", "float_parsing", "int_type", "int_parsing", "int_from_float"):
         wanted = "a number" if kind.startswith("float") else "a whole number"
-        return f"must be {wanted} (got {_type_name(value)} {value!r})"
+        return f"must be {wanted} (got {_described(value)})"
     if kind in ("string_type",):
-        return f"must be text (got {_type_name(value)} {value!r})"
+        return f"must be text (got {_described(value)})"
     if kind in ("bool_type", "bool_parsing"):
         return f"must be true or false (got {value!r})"
     if kind in ("list_type", "tuple_type"):
@@ -334,6 +437,13 @@ def _plain_message(entry: dict[str, Any]) -> str:
 
 def _items(count: Any) -> str:
     return f"{count} item" if count == 1 else f"{count} items"
+
+
+def _described(value: Any) -> str:
+    """A wrong value as a YAML user would name it: ``a boolean true``, ``text 'abc'``."""
+    if isinstance(value, bool):
+        return f"a boolean {str(value).lower()}"
+    return f"{_type_name(value)} {value!r}"
 
 
 def _type_name(value: Any) -> str:

@@ -163,6 +163,46 @@ def test_csv_converts_kpa_and_degrees_and_skips_comments(tmp_path):
     np.testing.assert_allclose(tip_angle_rad, [np.pi / 2, np.pi])
 
 
+def test_csv_from_excel_with_byte_order_mark_and_quoted_cells(tmp_path):
+    path = tmp_path / "bom.csv"
+    path.write_bytes(b'\xef\xbb\xbf"pressure_kpa","tip_angle_deg"\r\n"10","20"\r\n20,35\r\n')
+    pressure_pa, tip_angle_rad = read_calibration_csv(path)
+    np.testing.assert_allclose(pressure_pa, [10e3, 20e3])
+    np.testing.assert_allclose(tip_angle_rad, np.radians([20, 35]))
+    output = tmp_path / "o.yaml"
+    path.write_bytes(b"\xef\xbb\xbfpressure_kpa,tip_angle_deg\n10,20\n20,35\n30,45\n40,50\n")
+    result = run_calibrate(str(path), "-o", str(output))
+    assert result.exit_code == 0, result.stderr
+    assert load_calibration_file(output).model in MODELS
+
+
+def test_csv_that_is_not_utf8_is_located(tmp_path):
+    path = tmp_path / "data.csv"
+    path.write_bytes(b"pressure_kpa,tip_angle_deg\n10,20\n20,\xb035\n")
+    result = run_calibrate(str(path), "-o", str(tmp_path / "o.yaml"))
+    assert result.exit_code == 2 and isinstance(result.exception, SystemExit)
+    assert f"error: {path}:3:4: document: not UTF-8 text (byte 0xb0" in result.stderr
+
+
+@pytest.mark.parametrize(
+    "content, expected",
+    [
+        (b"model: poly1\nparamters: [1.0e-5]\n", "cal.yaml:2:1: paramters: unknown field 'paramters'"),
+        (b"model: poly2\nparameters: [1.0e-5, abc]\n", "cal.yaml:2:22: parameters[1]: must be a number (got text 'abc')"),
+        (b"model: poly2\nparameters: [1.0e-5]\n", "cal.yaml:2:13: parameters: model poly2 takes 2 parameters, got 1"),
+        (b"model: spline\nparameters: [1.0e-5]\n", "cal.yaml:1:8: model: unknown bending model 'spline'"),
+        (b"model: poly1\nparameters: [true]\n", "cal.yaml:2:14: parameters[0]: must be a number (got a boolean true)"),
+        (b"model: poly1\n# \xe9talonnage\nparameters: [1.0e-5]\n", "cal.yaml:2:3: document: not UTF-8 text (byte 0xe9"),
+    ],
+)
+def test_calibration_file_errors_are_located(tmp_path, content, expected):
+    path = tmp_path / "cal.yaml"
+    path.write_bytes(content)
+    with pytest.raises(SoftsimError) as caught:
+        load_calibration_file(path)
+    assert str(caught.value).startswith(str(tmp_path / expected))
+
+
 def test_write_calibration_file_is_loadable(tmp_path):
     result = fit(PRESSURES_PA, saturating(PRESSURES_PA), "saturating")
     path = tmp_path / "cal.yaml"
@@ -256,7 +296,17 @@ GOOD_ROWS = "0,0\n10000,0.5\n20000,1.0\n30000,1.4\n"
         (
             "pressure_pa,tip_angle_rad\n" + GOOD_ROWS + "40000\n",
             "best",
-            "data.csv:6:6: tip_angle_rad: row has 1 cells",
+            "data.csv:6:6: row has 1 cell, the header has 2",
+        ),
+        (
+            "pressure_pa,tip_angle_rad\n" + GOOD_ROWS + "40000,1.5,7\n",
+            "best",
+            "data.csv:6:11: row has 3 cells, the header has 2",
+        ),
+        (
+            "pressure_pa,tip_angle_rad\n" + GOOD_ROWS + '"40000","x"\n',
+            "best",
+            "data.csv:6:10: tip_angle_rad: not a number 'x'",
         ),
         (
             "pressure_pa,tip_angle_rad\n0,0\n-5000,0.2\n10000,0.5\n",
@@ -297,7 +347,7 @@ def test_command_leaves_existing_output_untouched_on_error(tmp_path):
 def test_command_rejects_missing_data_file_and_an_output_folder_that_is_a_file(tmp_path):
     result = run_calibrate(str(tmp_path / "nope.csv"), "-o", str(tmp_path / "cal.yaml"))
     assert result.exit_code == 2
-    assert "nope.csv: calibration data file does not exist" in result.stderr
+    assert "nope.csv: file does not exist" in result.stderr
     data = write_csv(tmp_path, "pressure_pa,tip_angle_rad\n" + GOOD_ROWS)
     blocker = tmp_path / "a_file"
     blocker.write_text("")

@@ -44,6 +44,13 @@ BAD = {
                         "gripper.fingers.template.length_m", "must be > 0"),
     "zero_length": (GOOD.replace("length_m: 0.1", "length_m: 0"),
                     "gripper.fingers.template.length_m", "must be > 0"),
+    "boolean_segments": (GOOD.replace("segments: 4", "segments: true"),
+                         "gripper.fingers.template.segments", "must be a whole number (got a boolean true)"),
+    "boolean_count": (GOOD.replace("count: 2", "count: true"),
+                      "gripper.fingers.count", "must be a whole number (got a boolean true)"),
+    "boolean_mass": (GOOD.replace("fingers:\n", "palm: {mass_kg: true}\n  fingers:\n"),
+                     "gripper.palm.mass_kg", "must be a number (got a boolean true)"),
+    "not_utf8": (GOOD.replace("name: good", "name: g\udcffood"), "document", "not UTF-8 text (byte 0xff"),
     "no_segments": (GOOD.replace("segments: 4", "segments: 0"),
                     "gripper.fingers.template.segments", "must be >= 1"),
     "unknown_dof": (GOOD.replace("segments: 4", "segments: 4\n      dofs: [bend, wiggle]"),
@@ -83,7 +90,7 @@ def _assert_clean_error(result, field_path: str, fragment: str):
 def test_bad_description_compile(runner, tmp_path, case):
     text, field_path, fragment = BAD[case]
     source = tmp_path / "robot.yaml"
-    source.write_text(text)
+    source.write_bytes(text.encode("utf-8", "surrogateescape"))  # \udcff writes the byte 0xff
     result = runner.invoke(cli, ["compile", str(source), "-o", str(tmp_path / "out.urdf")])
     _assert_clean_error(result, field_path, fragment)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["robot.yaml"]  # nothing left behind

@@ -7,7 +7,9 @@ DH: joint i+1 sits at Tz(d_i) Tx(a_i) Rx(alpha_i) in link i; modified (Craig) DH
 Rx(alpha_{i-1}) Tx(a_{i-1}) Tz(d_i) in link i-1. ``theta_offset_rad`` turns the joint's zero.
 The flange link ``flange`` is fixed at the end of the last row.
 
-URDF arms: ``<gazebo>`` and ``<transmission>`` elements are dropped, mesh filenames
+URDF arms: their links and joints are checked as a URDF description's are
+(:func:`~softsim.description.urdf_source.check_elements`, problems at the arm file's
+``line:col``), ``<gazebo>`` and ``<transmission>`` elements are dropped, mesh filenames
 (``package://PKG/...``, relative, ``file://``) become absolute paths, links outside
 ``base_link``'s subtree are dropped, and joint limits are overridden where asked.
 """
@@ -24,6 +26,9 @@ import numpy as np
 
 from softsim.description import urdf_elements as ue
 from softsim.description.model import DhArm, LoadedDescription, UrdfArm
+from softsim.description.urdf_source import check_elements, parse_urdf
+from softsim.errors import Location
+from softsim.source import read_text
 
 ARM_JOINT_COUNT = 6
 DH_BASE_LINK = "base_link"
@@ -158,12 +163,11 @@ def merge_urdf_arm(arm: UrdfArm, loaded: LoadedDescription) -> ArmParts:
     """The arm's elements from its URDF file, cleaned, with absolute mesh paths and overrides."""
     document = loaded.document
     path = loaded.resolve_path(arm.path)
-    try:
-        robot = ET.parse(path).getroot()
-    except ET.ParseError as error:
-        raise document.error(("arm", "path"), f"{path} is not valid XML: {error}") from None
+    source = parse_urdf(read_text(path), Location(path), text_is_the_file=True)
+    robot = source.root
     if robot.tag != "robot":
         raise document.error(("arm", "path"), f"{path} is not a URDF (root element <{robot.tag}>)")
+    links = check_elements(source)
     drop_simulator_elements(robot)
     packages = {name: loaded.resolve_path(folder) for name, folder in arm.packages.items()}
     missing = rewrite_mesh_filenames(robot, [path.parent], packages)
@@ -172,7 +176,6 @@ def merge_urdf_arm(arm: UrdfArm, loaded: LoadedDescription) -> ArmParts:
             ("arm", "path"),
             f"mesh {missing[0]!r} not found; give its package folder in arm.packages",
         )
-    links = {e.attrib.get("name"): e for e in robot.findall("link")}
     joints = robot.findall("joint")
     children = {j.find("child").attrib["link"] for j in joints if j.find("child") is not None}
     roots = [name for name in links if name not in children]

@@ -53,14 +53,16 @@ from softsim.description.soft_tags import (
     ChannelTag,
     SoftJointTag,
     channel_element,
-    read_soft_tags,
     register_namespace,
     soft_joint_element,
+    soft_tags_of,
     urdf_text,
 )
+from softsim.description.urdf_source import check_structure, parse_urdf
 from softsim.atomic_file import write_atomically
-from softsim.errors import Location, SoftsimError
-from softsim.physics.bending_map import BendingMap, load_calibration_file
+from softsim.errors import Location
+from softsim.physics.bending_map import load_calibration_file
+from softsim.source import ROOT_FIELD, read_text
 
 PALM_LINK = "palm"
 SOFT_REVOLUTE_LIMIT_RAD = math.pi
@@ -109,6 +111,11 @@ class CompiledModel:
         )
 
 
+URDF_SUFFIXES = (".xacro", ".urdf")
+"""Description files compiled from URDF text (through xacro, or a tagged URDF as it is); any
+other file is a YAML description."""
+
+
 def compile_file(path: str | Path) -> CompiledModel:
     """Compile a description file: YAML, ``.xacro`` (through xacro), or an already tagged ``.urdf``."""
     from softsim.description.xacro_input import process_xacro
@@ -117,11 +124,7 @@ def compile_file(path: str | Path) -> CompiledModel:
     if path.suffix == ".xacro":
         return compiled_from_urdf(process_xacro(path), Location(path))
     if path.suffix == ".urdf":
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as error:
-            raise SoftsimError(f"cannot read file: {error}", Location(path)) from None
-        return compiled_from_urdf(text, Location(path))
+        return compiled_from_urdf(read_text(path), Location(path), text_is_the_file=True)
     return compile_description(load_description(path))
 
 
@@ -154,7 +157,7 @@ def _channel_tag(channel: Channel, index: int, loaded: LoadedDescription) -> Cha
     if isinstance(channel.calibration, FileCalibration):
         bending = load_calibration_file(loaded.resolve_path(channel.calibration.file))
     else:
-        bending = BendingMap(channel.calibration.model, channel.calibration.parameters)
+        bending = channel.calibration.bending_map()
     return ChannelTag(channel.name, channel.max_pressure_pa, channel.lag_s, bending.model, bending.parameters)
 
 
@@ -286,39 +289,34 @@ def _body_link(link_name: str, length_m: float, section_m: tuple[float, float], 
                    geometry=ue.box(size), material="softsim_finger")
 
 
-def compiled_from_urdf(urdf_text: str, location: Location) -> CompiledModel:
-    """Read a tagged URDF into a CompiledModel, checking the tags are complete and consistent."""
-    try:
-        robot = ET.fromstring(urdf_text)
-        soft_joints, channels = read_soft_tags(urdf_text)
-    except ET.ParseError as error:
-        raise SoftsimError(f"not valid XML: {error}", location) from None
-    except (KeyError, ValueError) as error:
-        raise SoftsimError(f"malformed softsim tag: {error}", location) from None
-    channel_names = {c.name for c in channels}
-    for tag in soft_joints:
-        if tag.channel not in channel_names:
-            raise SoftsimError(f"soft joint {tag.joint_name!r} names unknown channel {tag.channel!r}", location)
-        if tag.dof not in DOFS or tag.stiffness <= 0 or tag.damping < 0:
-            raise SoftsimError(f"soft joint {tag.joint_name!r}: bad dof, stiffness or damping", location)
+def compiled_from_urdf(urdf_text: str, location: Location, *, text_is_the_file: bool = False) -> CompiledModel:
+    """Read a tagged URDF into a CompiledModel, checking its structure (one tree of sound links,
+    :func:`~softsim.description.urdf_source.check_structure`), its tags and the arm's joints.
+
+    Problems are reported at ``location``; at their line and column in it when the text is the
+    file there (``text_is_the_file``).
+    """
+    source = parse_urdf(urdf_text, location, text_is_the_file=text_is_the_file)
+    check_structure(source)
+    soft_joints, channels = soft_tags_of(source)
+    robot = source.root
     soft_names = {t.joint_name for t in soft_joints}
-    arm_joints = [j for j in robot.iter("joint")
-                  if j.attrib.get("type") in MOVABLE_TYPES and j.attrib["name"] not in soft_names]
+    arm_joints = [j for j in robot.findall("joint")
+                  if j.get("type") in MOVABLE_TYPES and j.get("name") not in soft_names]
     if len(arm_joints) != ARM_JOINT_COUNT:
-        raise SoftsimError(
-            f"the robot has {len(arm_joints)} movable arm joints, softsim needs {ARM_JOINT_COUNT}", location
-        )
+        raise source.error(robot, ROOT_FIELD,
+                           f"the robot has {len(arm_joints)} movable arm joints, softsim needs {ARM_JOINT_COUNT}")
     limits = tuple(joint_limits(j) for j in arm_joints)
     for joint, limit in zip(arm_joints, limits):
-        problem = motor_limit_problem(joint.attrib["name"], limit)
+        problem = motor_limit_problem(joint.get("name"), limit)
         if problem:
-            raise SoftsimError(problem, location, field_path=f"joint[{joint.attrib['name']}].limit")
+            raise source.error(joint, f"joint[{joint.get('name')}].limit", problem)
     return CompiledModel(
-        name=robot.attrib.get("name", ""),
+        name=robot.get("name", ""),
         urdf_text=urdf_text,
         soft_joints=tuple(soft_joints),
         channels=tuple(channels),
-        arm_joint_names=tuple(j.attrib["name"] for j in arm_joints),
+        arm_joint_names=tuple(j.get("name") for j in arm_joints),
         arm_joint_limits=limits,
         link_count=len(robot.findall("link")),
         joint_count=len(robot.findall("joint")),

@@ -21,7 +21,7 @@ from typing import Annotated, Any, Literal, Union
 import pybullet_data
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
-from softsim.physics.bending_map import MODELS, BendingMap, parameter_count
+from softsim.physics.bending_map import BendingMapFields
 from softsim.source import SourceDocument, StrictModel, load_document, validate
 
 PYBULLET_DATA_PREFIX = "pybullet_data:"
@@ -289,24 +289,8 @@ class Gripper(StrictModel):
 # Actuation
 
 
-class InlineCalibration(StrictModel):
+class InlineCalibration(BendingMapFields):
     """A pressure-to-bending map written in the description."""
-
-    model: str = Field(description=f"Bending model: one of {', '.join(MODELS)}.")
-    parameters: tuple[float, ...] = Field(
-        description="Model parameters (polyN: c_1..c_N in rad/Pa^k; saturating: theta_max rad, p_0 Pa)."
-    )
-
-    @field_validator("model")
-    @classmethod
-    def _known_model(cls, model: str) -> str:
-        parameter_count(model)
-        return model
-
-    @model_validator(mode="after")
-    def _valid_map(self) -> InlineCalibration:
-        BendingMap(self.model, self.parameters)
-        return self
 
 
 class FileCalibration(StrictModel):

@@ -25,6 +25,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from xml.etree import ElementTree as ET
 
+from softsim.description.urdf_source import UrdfSource, parse_urdf
+from softsim.errors import Location
+from softsim.physics.bending_map import BendingMap
+
 NAMESPACE = "https://softsim.dev/ns/urdf/1"
 PREFIX = "softsim"
 DOFS = ("bend", "lateral", "twist", "stretch")
@@ -109,35 +113,74 @@ def channel_element(tag: ChannelTag) -> ET.Element:
 
 
 def read_soft_tags(urdf_text: str) -> tuple[list[SoftJointTag], list[ChannelTag]]:
-    """Read every soft-joint and channel tag of a compiled URDF, in document order."""
-    root = ET.fromstring(urdf_text)
+    """Read every soft-joint and channel tag of a compiled URDF, in document order (checked as
+    :func:`soft_tags_of` checks them)."""
+    return soft_tags_of(parse_urdf(urdf_text, Location(), text_is_the_file=False))
+
+
+def soft_tags_of(source: UrdfSource) -> tuple[list[SoftJointTag], list[ChannelTag]]:
+    """The soft-joint and channel tags of a parsed URDF, checked: every attribute there and a
+    sound value, channel names unique, every soft joint's channel defined. A problem is a
+    SoftsimError at the tag (its line where the source has positions)."""
+    channels: dict[str, ChannelTag] = {}
+    for element in source.root.iter(_CHANNEL):
+        tag = _channel_tag(source, element)
+        if tag.name in channels:
+            raise source.error(element, f"channel[{tag.name}]", f"two channels are named {tag.name!r}")
+        channels[tag.name] = tag
     joints = []
-    for joint in root.iter("joint"):
+    for joint in source.root.findall("joint"):
         element = joint.find(_SOFT_JOINT)
-        if element is None:
-            continue
-        a = element.attrib
-        joints.append(
-            SoftJointTag(
-                joint_name=joint.attrib["name"],
-                finger=a["finger"],
-                segment=int(a["segment"]),
-                dof=a["dof"],
-                channel=a["channel"],
-                stiffness=float(a["stiffness"]),
-                damping=float(a["damping"]),
-                rest=float(a.get("rest", "0")),
-                bend_share=float(a.get("bend_share", "0")),
-            )
-        )
-    channels = [
-        ChannelTag(
-            name=e.attrib["name"],
-            max_pressure_pa=float(e.attrib["max_pressure_pa"]),
-            lag_s=float(e.attrib.get("lag_s", "0")),
-            model=e.attrib["model"],
-            parameters=tuple(float(x) for x in e.attrib.get("parameters", "").split()),
-        )
-        for e in root.iter(_CHANNEL)
-    ]
-    return joints, channels
+        if element is not None:
+            tag = _soft_joint_tag(source, joint.get("name"), element)
+            if tag.channel not in channels:
+                raise source.error(element, f"joint[{tag.joint_name}].soft_joint.channel",
+                                   f"channel {tag.channel!r} does not exist (channels: {', '.join(channels)})")
+            joints.append(tag)
+    return joints, list(channels.values())
+
+
+def _soft_joint_tag(source: UrdfSource, joint_name: str, element: ET.Element) -> SoftJointTag:
+    """One ``<softsim:soft_joint>`` of joint ``joint_name``, checked."""
+    where = f"joint[{joint_name}].soft_joint"
+    dof = source.text(element, "dof", where)
+    if dof not in DOFS:
+        raise source.error(element, f"{where}.dof", f"must be one of {', '.join(DOFS)} (got {dof!r})")
+    segment = source.number(element, "segment", where, at_least=0)
+    if not segment.is_integer():
+        raise source.error(element, f"{where}.segment", f"must be a whole number (got {element.get('segment')!r})")
+    return SoftJointTag(
+        joint_name=joint_name,
+        finger=source.text(element, "finger", where),
+        segment=int(segment),
+        dof=dof,
+        channel=source.text(element, "channel", where),
+        stiffness=source.number(element, "stiffness", where, greater_than=0),
+        damping=source.number(element, "damping", where, at_least=0),
+        rest=source.number(element, "rest", where, default=0.0),
+        bend_share=source.number(element, "bend_share", where, default=0.0, at_least=0),
+    )
+
+
+def _channel_tag(source: UrdfSource, element: ET.Element) -> ChannelTag:
+    """One ``<softsim:channel>``, checked (its bending map as :class:`BendingMap` checks it)."""
+    name = source.name(element, "channel")
+    where = f"channel[{name}]"
+    model = source.text(element, "model", where)
+    text = element.get("parameters", "")
+    try:
+        parameters = tuple(float(x) for x in text.split())
+    except ValueError:
+        raise source.error(element, f"{where}.parameters",
+                           f"must be numbers separated by spaces (got {text!r})") from None
+    try:
+        BendingMap(model, parameters)
+    except ValueError as error:
+        raise source.error(element, where, str(error)) from None
+    return ChannelTag(
+        name=name,
+        max_pressure_pa=source.number(element, "max_pressure_pa", where, greater_than=0),
+        lag_s=source.number(element, "lag_s", where, default=0.0, at_least=0),
+        model=model,
+        parameters=parameters,
+    )

@@ -7,7 +7,9 @@ joints and ``softsim:`` tags as the YAML compiler) and passes these arguments in
 - ``softsim_xacro``: the path of the shipped ``softsim.xacro``, for ``xacro:include``.
 
 After processing, ``<gazebo>``/``<transmission>`` elements are dropped and mesh filenames made
-absolute, exactly as for a URDF arm in a YAML description.
+absolute, exactly as for a URDF arm in a YAML description. The compiler then checks the result
+as it checks any URDF (:mod:`softsim.description.urdf_source`); its problems are reported at
+the xacro file, the field path naming the element (xacro's output has no line of the file).
 """
 
 from __future__ import annotations
@@ -83,7 +85,8 @@ def _xacro_error(path: Path, error: Exception, output: str) -> SoftsimError:
 
 def _find_in_file(path: Path, text: str) -> tuple[int | None, int | None]:
     """1-based line and column of the first occurrence of ``text`` in ``path``, else Nones."""
-    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+    # only to locate xacro's error: a byte that is not UTF-8 must not hide it
+    for number, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), start=1):
         column = line.find(text)
         if column >= 0:
             return number, column + 1

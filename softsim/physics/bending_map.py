@@ -6,9 +6,10 @@ no bending), as a PneuNet finger does:
 - ``polyN`` (N = 1..5): theta = sum_k c_k P^k, k = 1..N; parameters (c_1, ..., c_N) in rad/Pa^k.
 - ``saturating``: theta = theta_max (1 - exp(-P / p_0)); parameters (theta_max rad, p_0 Pa).
 
-Calibration files (written by ``softsim calibrate``, referenced from descriptions) are YAML with
-at least ``model`` and ``parameters``; everything else in them (residuals, uncertainty,
-provenance) is for people.
+Calibration files (written by ``softsim calibrate``, referenced from descriptions) are YAML
+validated by :class:`CalibrationFile`: ``model`` and ``parameters`` are the map; the other fields
+``softsim calibrate`` writes (residuals, uncertainty, provenance) are for people, and any other
+field is an error (a misspelt ``paramters`` must not pass unnoticed).
 """
 
 from __future__ import annotations
@@ -16,10 +17,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
+from pydantic import Field, ValidationInfo, field_validator
 
-from softsim.errors import Location, SoftsimError
+from softsim.source import StrictModel, load_model
 
 MAX_POLY_DEGREE = 5
 
@@ -77,26 +80,54 @@ class BendingMap:
         return evaluate(self.model, self.parameters, pressure_pa)
 
 
+class BendingMapFields(StrictModel):
+    """A pressure-to-bending map as an input file writes it: a model name and its parameters."""
+
+    model: str = Field(description=f"Bending model: one of {', '.join(MODELS)}.")
+    parameters: tuple[float, ...] = Field(
+        description="Model parameters (polyN: c_1..c_N in rad/Pa^k; saturating: theta_max rad, p_0 Pa)."
+    )
+
+    @field_validator("model")
+    @classmethod
+    def _known_model(cls, model: str) -> str:
+        parameter_count(model)
+        return model
+
+    @field_validator("parameters")
+    @classmethod
+    def _fit_the_model(cls, parameters: tuple[float, ...], info: ValidationInfo) -> tuple[float, ...]:
+        if "model" in info.data:  # absent when the model itself was refused
+            BendingMap(info.data["model"], parameters)
+        return parameters
+
+    def bending_map(self) -> BendingMap:
+        """The validated map."""
+        return BendingMap(self.model, self.parameters)
+
+
+Uncertain = Annotated[float, Field(allow_inf_nan=True)]
+"""A standard error or interval bound: infinite when the data cannot pin the parameter down."""
+
+
+class CalibrationFile(BendingMapFields):
+    """A calibration file as ``softsim calibrate`` writes it; only ``model`` and ``parameters``
+    are read by the simulator (see docs/calibration.md for the meaning of the rest)."""
+
+    parameter_std: tuple[Uncertain, ...] | None = Field(None, description="Standard errors of the parameters.")
+    parameter_ci95: tuple[tuple[Uncertain, Uncertain], ...] | None = Field(
+        None, description="95 % confidence interval (low, high) of each parameter.")
+    residual_rms_rad: float | None = Field(None, ge=0, description="RMS fit residual (rad).")
+    residual_max_rad: float | None = Field(None, ge=0, description="Largest fit residual (rad).")
+    n_points: int | None = Field(None, ge=0, description="Data points fitted.")
+    aic: float | None = Field(None, description="Akaike information criterion of the fit.")
+    bic: float | None = Field(None, description="Bayesian information criterion of the fit.")
+    pressure_range_pa: tuple[float, float] | None = Field(None, description="Pressures the data spans (Pa).")
+    source_data: str | None = Field(None, description="The data file the fit was made from.")
+    provenance: str | None = Field(None, description="How the file was made.")
+
+
 def load_calibration_file(path: str | Path) -> BendingMap:
-    """Read the ``model`` and ``parameters`` of a calibration YAML file.
-
-    Raises SoftsimError pointing at the file when it is missing or malformed.
-    """
-    from ruamel.yaml import YAML
-    from ruamel.yaml.error import YAMLError
-
-    path = Path(path)
-    if not path.is_file():
-        raise SoftsimError("calibration file does not exist", Location(path))
-    try:
-        data = YAML(typ="safe", pure=True).load(path.read_text())
-    except YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = Location(path, mark.line + 1, mark.column + 1) if mark else Location(path)
-        raise SoftsimError(f"malformed YAML: {getattr(error, 'problem', error)}", where) from None
-    if not isinstance(data, dict) or "model" not in data or "parameters" not in data:
-        raise SoftsimError("a calibration file needs 'model' and 'parameters'", Location(path))
-    try:
-        return BendingMap(str(data["model"]), tuple(float(x) for x in data["parameters"]))
-    except (TypeError, ValueError) as error:
-        raise SoftsimError(str(error), Location(path), "parameters") from None
+    """The bending map of a calibration YAML file; any problem is a SoftsimError at its
+    ``file:line:col``."""
+    return load_model(CalibrationFile, path).bending_map()

@@ -8,9 +8,11 @@ uncertainty is the usual Gauss-Newton covariance s^2 (J^T J)^-1 with s^2 = RSS /
 Model selection uses the Gaussian-likelihood information criteria
 AIC = n ln(RSS/n) + 2k and BIC = n ln(RSS/n) + k ln n.
 
-CSV files have a header row naming ``pressure_pa`` or ``pressure_kpa`` and ``tip_angle_rad`` or
-``tip_angle_deg``; other columns are ignored, blank lines and lines starting with ``#`` are
-skipped. Bad cells are reported as ``file:line:col`` with the 1-based character column.
+CSV files are UTF-8 (a byte-order mark, as Excel's "CSV UTF-8" writes, is dropped) with a header
+row naming ``pressure_pa`` or ``pressure_kpa`` and ``tip_angle_rad`` or ``tip_angle_deg``; other
+columns are ignored, blank lines and lines starting with ``#`` are skipped, a cell may be quoted
+(``"10"``), and every data row has as many cells as the header. Bad cells are reported as
+``file:line:col`` with the 1-based character column.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from scipy.stats import t as student_t
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location, SoftsimError
 from softsim.physics.bending_map import MODELS, BendingMap, evaluate, parameter_count
+from softsim.source import read_text
 
 CRITERIA = ("aic", "bic")
 PRESSURE_COLUMNS = {"pressure_pa": 1.0, "pressure_kpa": 1e3}
@@ -70,26 +73,20 @@ class FitResult:
 def read_calibration_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read (pressure_pa, tip_angle_rad) arrays from a calibration CSV, converting kPa / deg.
 
-    Raises SoftsimError at ``file:line:col`` for a missing file, an empty file, missing or
-    ambiguous columns, a short row, a cell that is not a finite number, or a negative pressure.
+    Raises SoftsimError at ``file:line:col`` for a missing file, one that is not UTF-8, an empty
+    file, missing or ambiguous columns, a row with fewer or more cells than the header, a cell
+    that is not a finite number, or a negative pressure.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise SoftsimError("calibration data file does not exist", Location(path)) from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise SoftsimError(f"cannot read calibration data: {error}", Location(path)) from None
-
     rows = [
         (number, line)
-        for number, line in enumerate(text.splitlines(), start=1)
+        for number, line in enumerate(read_text(path).splitlines(), start=1)
         if line.strip() and not line.lstrip().startswith("#")
     ]
     if not rows:
         raise SoftsimError("empty CSV: expected a header row and data rows", Location(path, 1, 1))
     header_line, header_text = rows[0]
-    header = [name.strip('"') for name, _ in _split_cells(header_text)]
+    header = [name for name, _ in _split_cells(header_text)]
     pressure_index, pressure_scale = _find_column(header, PRESSURE_COLUMNS, path, header_line)
     angle_index, angle_scale = _find_column(header, ANGLE_COLUMNS, path, header_line)
     if len(rows) == 1:
@@ -97,9 +94,9 @@ def read_calibration_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
     pressure_pa, tip_angle_rad = [], []
     for line_number, line in rows[1:]:
-        cells = _split_cells(line)
-        pressure = _number_cell(cells, pressure_index, header, path, line_number, line)
-        angle = _number_cell(cells, angle_index, header, path, line_number, line)
+        cells = _row_cells(line, len(header), path, line_number)
+        pressure = _number_cell(cells, pressure_index, header, path, line_number)
+        angle = _number_cell(cells, angle_index, header, path, line_number)
         if pressure < 0:
             raise SoftsimError(
                 f"pressure must be >= 0, got {cells[pressure_index][0]!r}",
@@ -112,13 +109,29 @@ def read_calibration_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _split_cells(line: str) -> list[tuple[str, int]]:
-    """Comma-separated cells of a line, stripped, each with its 1-based start column."""
+    """Comma-separated cells of a line, stripped and unquoted (``"10"`` is ``10``), each with the
+    1-based column where its text starts."""
     cells, start = [], 0
     for raw in line.split(","):
         stripped = raw.strip()
-        lead = len(raw) - len(raw.lstrip())
-        cells.append((stripped, start + lead + 1))
+        column = start + len(raw) - len(raw.lstrip()) + 1
+        if len(stripped) >= 2 and stripped[0] == stripped[-1] == '"':
+            stripped, column = stripped[1:-1].strip(), column + 1
+        cells.append((stripped, column))
         start += len(raw) + 1
+    return cells
+
+
+def _row_cells(line: str, header_cells: int, path: Path, line_number: int) -> list[tuple[str, int]]:
+    """The cells of a data row, which must be as many as the header's; an error points at the end
+    of a short row or at the first cell too many."""
+    cells = _split_cells(line)
+    if len(cells) != header_cells:
+        column = len(line) + 1 if len(cells) < header_cells else cells[header_cells][1]
+        raise SoftsimError(
+            f"row has {len(cells)} cell{'s' if len(cells) > 1 else ''}, the header has {header_cells}",
+            Location(path, line_number, column),
+        )
     return cells
 
 
@@ -139,14 +152,8 @@ def _find_column(header, accepted: dict[str, float], path: Path, line: int) -> t
     return index, accepted[name]
 
 
-def _number_cell(cells, index: int, header, path: Path, line_number: int, line: str) -> float:
+def _number_cell(cells, index: int, header, path: Path, line_number: int) -> float:
     """The finite float in cell ``index`` of a data row, or a SoftsimError pointing at it."""
-    if index >= len(cells):
-        raise SoftsimError(
-            f"row has {len(cells)} cells, the header has {len(header)}",
-            Location(path, line_number, len(line) + 1),
-            header[index],
-        )
     text, column = cells[index]
     try:
         value = float(text)
@@ -393,7 +400,7 @@ class CsvCalibration:
 def read_csv_notes(path: str | Path) -> str:
     """The ``#`` comment lines at the top of a CSV (its own provenance), joined by spaces."""
     notes = []
-    for line in Path(path).read_text().splitlines():
+    for line in read_text(path).splitlines():
         if line.lstrip().startswith("#"):
             notes.append(line.lstrip().lstrip("#").strip())
         elif line.strip():

@@ -37,7 +37,7 @@ import pybullet as p
 import xml.etree.ElementTree as ET
 
 from softsim.atomic_file import write_atomically
-from softsim.description.compiler import CompiledModel, compile_description
+from softsim.description.compiler import URDF_SUFFIXES, CompiledModel, compile_description, compile_file
 from softsim.description.fixed_frames import CarriedFrame, carried_frames
 from softsim.description.model import CylinderPalm, FingerLayout, check_description, load_description
 from softsim.errors import SoftsimError
@@ -60,10 +60,20 @@ reading its link or joint states fails (``getLinkState failed``)."""
 
 @functools.lru_cache(maxsize=8)
 def compile_robot(robot) -> CompiledModel:
-    """Compile the scenario's description with its overrides (cached per process; pure)."""
+    """Compile the scenario's description with its overrides (cached per process; pure).
+
+    The description is any file ``softsim compile`` takes; the overrides edit a YAML description
+    only (a ``.urdf.xacro`` or ``.urdf`` is compiled as it is, so setting one is an error).
+    """
+    overrides = robot.overrides
+    if Path(robot.description).suffix in URDF_SUFFIXES:
+        given = [name for name, value in overrides if value is not None]
+        if given:
+            raise SoftsimError(f"{Path(robot.description).name} is compiled as written: overrides apply to a "
+                               "YAML description only", field_path=f"robot.overrides.{given[0]}")
+        return compile_file(robot.description)
     loaded = load_description(robot.description)
     description = loaded.description
-    overrides = robot.overrides
     gripper = description.gripper
     fingers = gripper.fingers
     template_update = {k: v for k, v in (("segments", overrides.segments), ("dofs", overrides.dofs))

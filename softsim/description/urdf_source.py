@@ -1,0 +1,188 @@
+"""A URDF read for checking: its elements with their ``line:col``, and the checks softsim makes
+before it accepts one.
+
+The text of a ``.urdf`` file is the file itself, so its problems are reported at the element's
+``file:line:col``. The text xacro writes for a ``.urdf.xacro`` (or the compiler for a YAML
+description) is not what the user wrote: its problems are reported at the given location (the
+file, or the description's top), the field path naming the element, e.g.
+``link[palm].inertial.mass``.
+
+:func:`check_structure` refuses what pybullet would refuse or simulate wrongly: a joint naming a
+link that does not exist, links not joined into one tree, a mass that is not > 0 and finite, a
+negative or non-finite moment of inertia, a joint limit that is not a number.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from xml.etree import ElementTree as ET
+from xml.parsers import expat
+
+from softsim.errors import Location, SoftsimError
+from softsim.source import ROOT_FIELD
+
+LIMIT_ATTRIBUTES = ("lower", "upper", "effort", "velocity")
+INERTIA_DIAGONAL = ("ixx", "iyy", "izz")
+INERTIA_OFF_DIAGONAL = ("ixy", "ixz", "iyz")
+
+
+@dataclass(frozen=True)
+class UrdfSource:
+    """A parsed URDF and where its problems are reported.
+
+    ``positions`` maps each element to its 1-based (line, column) in the file at ``location``;
+    it is empty when the text is not that file (xacro output, a compiled description).
+    """
+
+    root: ET.Element
+    location: Location
+    positions: dict[ET.Element, tuple[int, int]]
+
+    def error(self, element: ET.Element, field_path: str, message: str) -> SoftsimError:
+        """A SoftsimError about ``element``, at its line and column where known."""
+        if element in self.positions:
+            return SoftsimError(message, Location(self.location.file, *self.positions[element]), field_path)
+        return SoftsimError(message, self.location, field_path)
+
+    def text(self, element: ET.Element, attribute: str, field_path: str) -> str:
+        """The text of ``element``'s ``attribute``, which must be there."""
+        text = element.get(attribute)
+        if text is None:
+            raise self.error(element, field_path, f"attribute {attribute!r} required")
+        return text
+
+    def number(self, element: ET.Element, attribute: str, field_path: str, *, default: float | None = None,
+               greater_than: float | None = None, at_least: float | None = None) -> float:
+        """The finite number in ``element``'s ``attribute`` (``default`` when it is absent and a
+        default is given), checked against the bounds given."""
+        if attribute not in element.attrib and default is not None:
+            return default
+        text = self.text(element, attribute, field_path)
+        where = f"{field_path}.{attribute}"
+        try:
+            value = float(text)
+        except ValueError:
+            raise self.error(element, where, f"must be a number (got {text!r})") from None
+        if not math.isfinite(value):
+            raise self.error(element, where, f"must be a finite number (got {text!r})")
+        if greater_than is not None and not value > greater_than:
+            raise self.error(element, where, f"must be > {greater_than:g} (got {text!r})")
+        if at_least is not None and not value >= at_least:
+            raise self.error(element, where, f"must be >= {at_least:g} (got {text!r})")
+        return value
+
+    def name(self, element: ET.Element, field_path: str) -> str:
+        """The ``name`` attribute of a link, joint or channel; an error when it has none."""
+        name = element.get("name")
+        if not name:
+            raise self.error(element, field_path, f"a <{element.tag}> needs a name")
+        return name
+
+
+def parse_urdf(text: str, location: Location, *, text_is_the_file: bool) -> UrdfSource:
+    """Parse URDF ``text``; with ``text_is_the_file``, record every element's line and column.
+
+    Not well-formed XML is a SoftsimError at the parser's line and column (when the text is the
+    file) or at ``location``.
+    """
+    builder = ET.TreeBuilder()
+    positions: dict[ET.Element, tuple[int, int]] = {}
+    parser = expat.ParserCreate(namespace_separator="}")
+
+    def start(tag: str, attributes: dict[str, str]) -> None:
+        element = builder.start(_clark(tag), {_clark(k): v for k, v in attributes.items()})
+        if text_is_the_file:
+            positions[element] = (parser.CurrentLineNumber, parser.CurrentColumnNumber + 1)
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = lambda tag: builder.end(_clark(tag))
+    parser.CharacterDataHandler = builder.data
+    try:
+        parser.Parse(text, True)
+    except expat.ExpatError as error:
+        where = Location(location.file, error.lineno, error.offset + 1) if text_is_the_file else location
+        raise SoftsimError(f"not valid XML: {expat.ErrorString(error.code)}", where, ROOT_FIELD) from None
+    return UrdfSource(builder.close(), location, positions)
+
+
+def _clark(name: str) -> str:
+    """expat's ``uri}local`` name in ElementTree's ``{uri}local`` form."""
+    return "{" + name if "}" in name else name
+
+
+def check_structure(source: UrdfSource) -> None:
+    """Refuse a URDF pybullet could not load or would simulate wrongly (see the module docstring)."""
+    robot = source.root
+    if robot.tag != "robot":
+        raise source.error(robot, ROOT_FIELD, f"the root element is <{robot.tag}>, a URDF's is <robot>")
+    links = check_elements(source)
+    parent_of: dict[str, str] = {}
+    children: dict[str, list[str]] = {}
+    for joint in robot.findall("joint"):
+        name = joint.get("name")
+        child = joint.find("child").get("link")
+        if child in parent_of:
+            raise source.error(joint.find("child"), f"joint[{name}].child",
+                               f"link {child!r} is already the child of joint {parent_of[child]!r}")
+        parent_of[child] = name
+        children.setdefault(joint.find("parent").get("link"), []).append(child)
+    roots = [name for name in links if name not in parent_of]
+    if len(roots) != 1:
+        raise source.error(robot, ROOT_FIELD, f"has {len(roots)} root links {roots[:4]}; the links must form one "
+                                              "tree: every link but one is the child of a joint")
+    reached, stack = set(), roots[:]
+    while stack:
+        name = stack.pop()
+        reached.add(name)
+        stack.extend(children.get(name, []))
+    for name, link in links.items():
+        if name not in reached:
+            raise source.error(link, f"link[{name}]", f"link {name!r} is in a loop of joints, not below {roots[0]!r}")
+
+
+def check_elements(source: UrdfSource) -> dict[str, ET.Element]:
+    """Check every link and joint on its own (names unique, a joint's links exist, inertials and
+    limits are sound numbers); return the links by name."""
+    robot = source.root
+    links = _by_name(source, robot.findall("link"))
+    for link_name, link in links.items():
+        _check_inertial(source, link, f"link[{link_name}].inertial")
+    for name, joint in _by_name(source, robot.findall("joint")).items():
+        for role in ("parent", "child"):
+            element = joint.find(role)
+            where = f"joint[{name}].{role}"
+            if element is None or not element.get("link"):
+                raise source.error(joint if element is None else element, where, f'needs a <{role} link="..."/>')
+            if element.get("link") not in links:
+                raise source.error(element, where, f"link {element.get('link')!r} does not exist")
+        limit = joint.find("limit")
+        for attribute in LIMIT_ATTRIBUTES if limit is not None else ():
+            source.number(limit, attribute, f"joint[{name}].limit", default=0.0)
+    return links
+
+
+def _by_name(source: UrdfSource, elements: list[ET.Element]) -> dict[str, ET.Element]:
+    """Links or joints by name; a nameless one or a name used twice is an error."""
+    named: dict[str, ET.Element] = {}
+    for element in elements:
+        name = source.name(element, element.tag)
+        if name in named:
+            raise source.error(element, f"{element.tag}[{name}]", f"two <{element.tag}>s are named {name!r}")
+        named[name] = element
+    return named
+
+
+def _check_inertial(source: UrdfSource, link: ET.Element, where: str) -> None:
+    """A link's ``<inertial>``, where given: mass > 0 and finite, inertia diagonal >= 0 and finite."""
+    inertial = link.find("inertial")
+    if inertial is None:
+        return
+    mass = inertial.find("mass")
+    if mass is None:
+        raise source.error(inertial, where, 'needs a <mass value="..."/> (kg)')
+    source.number(mass, "value", f"{where}.mass", greater_than=0)
+    inertia = inertial.find("inertia")
+    for attribute in INERTIA_DIAGONAL + INERTIA_OFF_DIAGONAL if inertia is not None else ():
+        source.number(inertia, attribute, f"{where}.inertia", default=0.0,
+                      at_least=0 if attribute in INERTIA_DIAGONAL else None)
