@@ -146,6 +146,7 @@ def test_scenario_overrides_need_a_yaml_description(tmp_path):
         load_scenario(path)
     assert caught.value.field_path == "robot.overrides.segments"
     assert "YAML description only" in caught.value.message
+    assert caught.value.location.file == path and caught.value.location.line is not None
 
 
 @pytest.mark.parametrize("key", ["seed", "trials_per_object"])

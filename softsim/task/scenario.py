@@ -60,7 +60,7 @@ OVERRIDDEN_FIELDS = {
 class RobotConfig(StrictModel):
     """The robot and how it is simulated."""
 
-    description: str = Field(description="Description file (YAML), relative to the scenario file.")
+    description: str = Field(description="Description file (YAML, .urdf.xacro or .urdf), relative to the scenario file.")
     overrides: DescriptionOverrides = Field(default_factory=DescriptionOverrides)
     integrator: str = Field("scaled", description=(
         f"Soft-joint integrator: {', '.join(INTEGRATORS)}. scaled: fastest, fingers' dynamics slowed; "
@@ -295,7 +295,13 @@ def check_with_robot(scenario: Scenario, document: SourceDocument) -> None:
     from softsim.task.planner import check_reach  # the planner needs the resolved scenario
     from softsim.world.scene import compile_robot  # cached: the reach checks use the same model
 
-    _check_pressures(scenario, compile_robot(scenario.robot).channels, document)
+    try:
+        compiled = compile_robot(scenario.robot)
+    except SoftsimError as error:  # an override the description cannot take: locate it in the scenario
+        if error.location.file is not None or not error.field_path.startswith("robot."):
+            raise
+        raise document.error(tuple(error.field_path.split(".")), error.message) from None
+    _check_pressures(scenario, compiled.channels, document)
     check_reach(scenario, document)
 
 
