@@ -337,14 +337,24 @@ def load_model(model_cls: type[ModelT], path: str | Path) -> ModelT:
     return validate(model_cls, load_document(path))
 
 
-def _first_error(error: ValidationError, document: SourceDocument) -> SoftsimError:
-    """Turn pydantic's first error entry into a located SoftsimError in plain words.
-
-    An unknown field goes first: a misspelt required field is also a missing one, and the
-    misspelling is what to fix.
-    """
+def _first_entry(error: ValidationError) -> dict[str, Any]:
+    """pydantic's first error entry, an unknown field first: a misspelt required field is also a
+    missing one, and the misspelling is what to fix."""
     entries = error.errors(include_url=False)
-    entry = next((e for e in entries if e["type"] == "extra_forbidden"), entries[0])
+    return next((e for e in entries if e["type"] == "extra_forbidden"), entries[0])
+
+
+def first_problem(error: ValidationError, data: Any) -> tuple[str, str]:
+    """(field path, plain message) of the first problem in ``data``, validated from no file
+    (values a bench assembles from its options)."""
+    entry = _first_entry(error)
+    return format_field_path(_data_path(entry["loc"], data, missing=entry["type"] == "missing")), _plain_message(entry)
+
+
+def _first_error(error: ValidationError, document: SourceDocument) -> SoftsimError:
+    """Turn pydantic's first error entry into a located SoftsimError in plain words."""
+    entries = error.errors(include_url=False)
+    entry = _first_entry(error)
     kind = entry["type"]
     path = _data_path(entry["loc"], document.data, missing=kind == "missing")
     message = _plain_message(entry)

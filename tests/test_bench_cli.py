@@ -45,6 +45,7 @@ def test_pressure_deflection_prints_a_table(tmp_path):
         (["deflection", DESCRIPTION, "--pressure", "-5"], "--pressure"),
         (["deflection", DESCRIPTION, "--tip-force", "1", "--dt", "0"], "--dt"),
         (["deflection", DESCRIPTION, "--tip-force", "1", "--segments", "0"], "--segments"),
+        (["deflection", DESCRIPTION, "--tip-force", "1", "--segments", "1000"], "--segments: must be <= 100"),
         (["deflection", DESCRIPTION, "--tip-force", "1", "--substeps", "0"], "substeps"),
         (["deflection", DESCRIPTION, "--tip-force", "1", "--finger", "7"], "finger"),
         (["deflection", DESCRIPTION], "--tip-force"),
@@ -61,7 +62,7 @@ def test_bad_bench_input_is_a_clear_error(tmp_path, arguments, field):
                                       "--out", str(tmp_path)])
     assert result.exit_code == 2, result.output
     assert field in result.output
-    assert "Traceback" not in result.output
+    assert "Traceback" not in result.output and len(result.output.strip().splitlines()) == 1
     assert not any(tmp_path.iterdir()), "nothing is written on bad input"
 
 

@@ -17,6 +17,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 import pybullet as p
+from pydantic import ValidationError
 
 from softsim.description import urdf_elements as ue
 from softsim.description.compiler import PALM_LINK, compile_description, finger_elements
@@ -26,6 +27,11 @@ from softsim.errors import SoftsimError
 from softsim.physics.engine import connect
 from softsim.physics.soft_joints import build_table, link_indices_by_name
 from softsim.physics.solver import ExternalForce, SoftJointSolver, SolverSettings
+from softsim.source import first_problem
+
+
+OVERRIDE_OPTIONS = {"segments": "--segments", "damping.ratio": "--damping-ratio"}
+"""The bench option that sets each overridden finger field, for messages."""
 
 
 @dataclass(frozen=True)
@@ -52,10 +58,12 @@ class FingerOverrides:
             update["segments"] = self.segments
         if self.joint_placement is not None:
             update["joint_placement"] = self.joint_placement
+        data = {**spec.model_dump(), **_dumped(update)}
         try:
-            return FingerTemplate.model_validate({**spec.model_dump(), **_dumped(update)})
-        except ValueError as error:
-            raise SoftsimError(f"invalid finger override: {error}") from None
+            return FingerTemplate.model_validate(data)
+        except ValidationError as error:
+            field, message = first_problem(error, data)
+            raise SoftsimError(message, field_path=OVERRIDE_OPTIONS.get(field, field)) from None
 
 
 def _dumped(update: dict) -> dict:
