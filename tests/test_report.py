@@ -128,6 +128,15 @@ def test_a_damaged_results_folder_is_refused_at_its_line_and_nothing_is_written(
     assert sorted(p.name for p in results.iterdir()) == before
 
 
+def test_report_of_a_run_whose_description_is_xacro_says_it_names_no_calibration_file(tmp_path):
+    results = write_trials(tmp_path / "r", {"dwarf": ["success"]})
+    scenario = (ROOT / "scenarios" / "quick.yaml").read_text()
+    xacro = ROOT / "descriptions" / "pneunet3.urdf.xacro"
+    (results / "scenario.yaml").write_text(scenario.replace("../descriptions/pneunet3.yaml", str(xacro)))
+    files = build_report(results, bench_dir=tmp_path / "absent", snapshots=False)
+    assert "it is a .urdf or .urdf.xacro" in files.html.read_text()
+
+
 def test_a_trial_asked_for_that_has_no_log_is_an_error_naming_the_logged_ones(tmp_path):
     results = write_trials(tmp_path / "r", {"dwarf": ["success"]})
     result = CliRunner().invoke(cli, ["report", str(results), "--trial", "9", "--no-snapshots"])

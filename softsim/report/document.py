@@ -151,7 +151,8 @@ def _calibration_section(results: ResultsDir, images: dict[str, bytes]) -> Secti
     section = Section("Calibration: pressure to bending")
     calibration_path = _calibration_file(results)
     if calibration_path is None:
-        section.text.append("No calibration file found (the description's channels carry inline maps).")
+        section.text.append("No calibration file named by the description (its channels carry their maps "
+                            "inline, or it is a .urdf or .urdf.xacro).")
         return section
     bending_map = load_calibration_file(calibration_path)
     document = YAML(typ="safe").load(calibration_path.read_text(encoding="utf-8")) or {}
@@ -252,6 +253,8 @@ def _calibration_file(results: ResultsDir) -> Path | None:
         from softsim.task.scenario import load_scenario
 
         description = Path(load_scenario(results.scenario_path).robot.description)
+        if description.suffix not in (".yaml", ".yml"):  # a .urdf(.xacro) carries its maps, no file
+            return None
         document = YAML(typ="safe").load(description.read_text(encoding="utf-8")) or {}
         for channel in document.get("actuation", {}).get("channels", []):
             calibration = channel.get("calibration", {})
