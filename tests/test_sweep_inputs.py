@@ -174,3 +174,12 @@ def test_cli_sweep_into_a_run_folder_exits_2(tmp_path):
     assert result.output.strip().splitlines()[-1] == (
         f"error: {out / 'scenario.yaml'}: --out: this folder holds a run's results, not a sweep's: use another --out")
     assert sorted(p.name for p in out.iterdir()) == ["scenario.yaml"]
+
+
+def test_a_sweep_over_a_xacro_description_is_refused_plainly(tmp_path):
+    path = _sweep_file(tmp_path, "  - {path: task.pressure_pa, values: [40000]}\n")
+    scenario = tmp_path / "one.yaml"
+    scenario.write_text(scenario.read_text().replace("pneunet3.yaml", "pneunet3.urdf.xacro"))
+    message = _refused(path)
+    assert message.startswith(f"{path}:2:") and "scenario: a sweep needs a YAML description" in message
+    assert "pneunet3.urdf.xacro" in message

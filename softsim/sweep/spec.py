@@ -181,6 +181,10 @@ def load_sweep(path: str | Path) -> Sweep:
     update = {k: v for k, v in (("trials_per_object", spec.trials_per_object), ("seed", spec.seed)) if v is not None}
     base = base.model_copy(update=update)
     base_data = base.model_dump(mode="json")
+    if Path(base.robot.description).suffix not in (".yaml", ".yml"):  # each point's description is a YAML copy
+        raise document.error(("scenario",), f"a sweep needs a YAML description in its scenario (each point's "
+                             f"description is written as an edited YAML copy); {spec.scenario!r} names "
+                             f"{Path(base.robot.description).name}")
     loaded = load_description(base.robot.description)
     description_data = _absolute_paths(loaded.description.model_dump(mode="json"), loaded.directory)
     parameters = tuple(_parameter(index, entry, document, base_data, description_data)
