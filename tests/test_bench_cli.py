@@ -55,6 +55,8 @@ def test_pressure_deflection_prints_a_table(tmp_path):
         (["stability", DESCRIPTION, "--duration", "0"], "--duration"),
         (["tradeoff", DESCRIPTION, "--no-finger"], "--no-finger"),
         (["tradeoff", DESCRIPTION, "--task", str(ROOT / "README.md")], "document"),
+        (["deflection", str(ROOT / "descriptions" / "pneunet3.urdf.xacro"), "--tip-force", "1"],
+         "build their stand from a YAML description"),
     ],
 )
 def test_bad_bench_input_is_a_clear_error(tmp_path, arguments, field):

@@ -23,7 +23,7 @@ from softsim.description import urdf_elements as ue
 from softsim.description.compiler import PALM_LINK, compile_description, finger_elements
 from softsim.description.model import FingerTemplate, PlacedFinger, load_description
 from softsim.description.soft_tags import channel_element, read_soft_tags, urdf_text
-from softsim.errors import SoftsimError
+from softsim.errors import Location, SoftsimError
 from softsim.physics.engine import connect
 from softsim.physics.soft_joints import build_table, link_indices_by_name
 from softsim.physics.solver import ExternalForce, SoftJointSolver, SolverSettings
@@ -85,7 +85,7 @@ class FingerModel:
 def finger_model(description_path: str | Path, finger: int = 0,
                  overrides: FingerOverrides = FingerOverrides()) -> FingerModel:
     """Finger number ``finger`` of a description alone on a fixed stand, root frame = world."""
-    loaded = load_description(description_path)
+    loaded = _yaml_description(description_path)
     if not 0 <= finger < len(loaded.fingers):
         raise SoftsimError(f"finger {finger} does not exist; the description has "
                            f"{len(loaded.fingers)} (0..{len(loaded.fingers) - 1})",
@@ -99,8 +99,17 @@ def finger_model(description_path: str | Path, finger: int = 0,
 def gripper_model(description_path: str | Path) -> FingerModel:
     """The whole gripper of a description on a fixed palm (palm frame = world; fingers hang
     along -z when gravity is on); numbers are those of its first finger."""
-    loaded = load_description(description_path)
+    loaded = _yaml_description(description_path)
     return _stand(loaded, list(loaded.fingers))
+
+
+def _yaml_description(path: str | Path):
+    """The loaded YAML description; a .urdf or .urdf.xacro is refused plainly: a stand is built
+    from the description's finger templates, which a compiled URDF no longer holds."""
+    if Path(path).suffix not in (".yaml", ".yml"):
+        raise SoftsimError("the finger benches build their stand from a YAML description's finger "
+                           "templates; give the YAML twin of this description", Location(path))
+    return load_description(path)
 
 
 def _stand(loaded, fingers: list[PlacedFinger]) -> FingerModel:
