@@ -128,6 +128,15 @@ def test_a_damaged_results_folder_is_refused_at_its_line_and_nothing_is_written(
     assert sorted(p.name for p in results.iterdir()) == before
 
 
+def test_report_names_every_path_from_the_folder_it_was_made_in(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    results = write_trials(tmp_path / "r", {"dwarf": ["success"]})
+    write_trials(results / "rigid", {"dwarf": ["dropped"]})
+    text = build_report(results, bench_dir=tmp_path / "bench", snapshots=False).html.read_text()
+    assert "(from r/trials.csv; rigid baseline from r/rigid)" in text
+    assert "columns in bench (run softsim bench)" in text
+
+
 def test_report_of_a_run_whose_description_is_xacro_says_it_names_no_calibration_file(tmp_path):
     results = write_trials(tmp_path / "r", {"dwarf": ["success"]})
     scenario = (ROOT / "scenarios" / "quick.yaml").read_text()

@@ -108,8 +108,8 @@ def _success_section(results: ResultsDir, baseline: ResultsDir | None, images: d
     source = "summary.csv" if results.summary is not None else "trials.csv"
     section = Section("Success per object")
     section.text.append("Success rate over the trials of each object, with its 95 % Wilson score interval "
-                        f"(from {results.path.name}/{source}"
-                        + (f"; rigid baseline from {baseline.path}" if baseline else "; no rigid baseline run") + ").")
+                        f"(from {_shown(results.path / source)}"
+                        + (f"; rigid baseline from {_shown(baseline.path)}" if baseline else "; no rigid baseline run") + ").")
     header = ["object"]
     for gripper in tables:
         header += [f"{gripper} successes / trials", f"{gripper} rate (95 % CI)"]
@@ -162,7 +162,7 @@ def _calibration_section(results: ResultsDir, images: dict[str, bytes]) -> Secti
         pressure_pa, tip_angle_rad = read_calibration_csv(data_path)
     top_pa = float(document.get("pressure_range_pa", [0.0, 60000.0])[1])
     section.text.append(f"Map {bending_map.model}, parameters {', '.join(f'{v:.6g}' for v in bending_map.parameters)} "
-                        f"(from {calibration_path}); data: {data_path if data_path else 'not found'}.")
+                        f"(from {_shown(calibration_path)}); data: {_shown(data_path) if data_path else 'not found'}.")
     if "residual_rms_rad" in document:
         section.text.append(f"Residual RMS {document['residual_rms_rad']:.4g} rad over {document.get('n_points', '?')} points.")
     if "provenance" in document:
@@ -220,10 +220,10 @@ def _tradeoff_section(bench_dir: Path, images: dict[str, bytes]) -> Section:
     tables = bench_tables(bench_dir)
     figure = figures.tradeoff_figure(tables) if tables else None
     if figure is None:
-        section.text.append(f"No bench results with speed and error columns in {bench_dir} (run softsim bench).")
+        section.text.append(f"No bench results with speed and error columns in {_shown(bench_dir)} (run softsim bench).")
         return section
     shown = [panel.table for panel in figures.TRADEOFF_PANELS if tables.get(panel.table)]
-    section.text.append(f"From {bench_dir}: " + ", ".join(f"{name}.csv" for name in shown) + ".")
+    section.text.append(f"From {_shown(bench_dir)}: " + ", ".join(f"{name}.csv" for name in shown) + ".")
     section.images.append(_save(figure, "report_tradeoff.png", images, "speed and accuracy trade-off"))
     return section
 
@@ -291,6 +291,16 @@ def _rerun(scenario_path: Path, log: TrialLog, observer: SnapshotObserver) -> st
 
 
 # --- output ------------------------------------------------------------------------------------
+
+def _shown(path: Path) -> str:
+    """A path as the report names it: from the folder the report was made in when it lies below
+    it (``results/default/summary.csv``), else absolute; one form for every path in the text."""
+    absolute = Path(path).resolve()
+    try:
+        return str(absolute.relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(absolute)
+
 
 def _save(figure: Figure, name: str, images: dict[str, bytes], alt: str) -> tuple[str, str]:
     """Render ``figure`` as PNG into ``images`` under ``name``; the section's (name, alt text)."""
