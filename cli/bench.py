@@ -151,11 +151,15 @@ def frequency(description, finger, integrator, dt_s, substeps, segments, out_dir
     model = _model(description, finger, segments, damping_ratio=damping_ratio)
     result = free_vibration(model, _settings(integrator, dt_s, substeps), duration_s)
     if not math.isfinite(result.frequency_hz):
-        why = (f"at damping ratio {damping_ratio:g} the finger does not oscillate" if damping_ratio >= 1 else
-               f"the first mode (about {result.predicted_hz:.3g} Hz as modelled) needs over "
-               f"{2 / result.predicted_hz:.2g} s for two cycles")
-        raise SoftsimError(f"the tip did not cross its mean twice in {duration_s:g} s: {why}",
-                           field_path="--damping-ratio" if damping_ratio >= 1 else "--duration")
+        two_cycles_s = 2 / result.predicted_hz
+        if damping_ratio >= 1:
+            why, option = f"at damping ratio {damping_ratio:g} the finger does not oscillate", "--damping-ratio"
+        elif duration_s < two_cycles_s:
+            why, option = (f"the first mode (about {result.predicted_hz:.3g} Hz as modelled) needs over "
+                           f"{two_cycles_s:.2g} s for two cycles"), "--duration"
+        else:
+            why, option = "its vibration died out or never started (try a smaller --damping-ratio)", "--damping-ratio"
+        raise SoftsimError(f"the tip did not cross its mean twice in {duration_s:g} s: {why}", field_path=option)
     row = {
         "integrator": integrator, "dt_s": dt_s, "substeps": substeps,
         "segments": model.spec.segments, "frequency_hz": result.frequency_hz,

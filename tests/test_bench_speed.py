@@ -237,3 +237,13 @@ def test_speed_bench_refuses_a_scene_it_cannot_build_before_timing_anything(tmp_
     assert result.exit_code == 2, result.output
     assert f"{option}: " in result.output and message in result.output
     assert not any(tmp_path.iterdir())
+
+
+def test_speed_bench_refuses_a_xacro_description_before_timing_anything(tmp_path):
+    scenario = tmp_path / "xacro.yaml"
+    text = (ROOT / "scenarios" / "quick.yaml").read_text()
+    scenario.write_text(text.replace("../descriptions/pneunet3.yaml", str(ROOT / "descriptions" / "pneunet3.urdf.xacro")))
+    result = CliRunner().invoke(cli, ["bench", "speed", str(scenario), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2, result.output
+    assert "give a scenario whose description is YAML" in result.output
+    assert not (tmp_path / "out").exists()

@@ -158,3 +158,24 @@ def test_scenario_refuses_a_boolean_count(tmp_path, key):
         load_scenario(path)
     line = text.count("\n", 0, text.index(f"{key}: true")) + 1
     assert str(caught.value) == f"{path}:{line}:{len(key) + 3}: {key}: must be a whole number (got a boolean true)"
+
+
+def test_a_urdf_link_of_mass_zero_is_pybullets_static_link_and_is_taken(tmp_path):
+    import pybullet_data
+
+    kuka = Path(pybullet_data.getDataPath()) / "kuka_iiwa" / "model.urdf"  # its base link has mass 0
+    from softsim.description.urdf_source import check_structure, parse_urdf
+    from softsim.errors import Location
+
+    assert '<mass value="0.0"/>' in kuka.read_text()
+    check_structure(parse_urdf(kuka.read_text(), Location(kuka), text_is_the_file=True))  # 0 is not negative
+
+
+def test_a_scenario_whose_description_has_no_air_channel_is_refused(tmp_path):
+    import pybullet_data
+
+    arm = Path(pybullet_data.getDataPath()) / "xarm" / "xarm6_robot.urdf"
+    path = _scenario(tmp_path, f"  description: {arm}\n")
+    with pytest.raises(SoftsimError) as caught:
+        load_scenario(path)
+    assert caught.value.field_path == "robot.description" and "no air channel" in caught.value.message

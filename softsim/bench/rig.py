@@ -20,7 +20,7 @@ import pybullet as p
 from pydantic import ValidationError
 
 from softsim.description import urdf_elements as ue
-from softsim.description.compiler import PALM_LINK, compile_description, finger_elements
+from softsim.description.compiler import PALM_LINK, compile_description, finger_elements, is_yaml_description
 from softsim.description.model import FingerTemplate, PlacedFinger, load_description
 from softsim.description.soft_tags import channel_element, read_soft_tags, urdf_text
 from softsim.errors import Location, SoftsimError
@@ -106,7 +106,7 @@ def gripper_model(description_path: str | Path) -> FingerModel:
 def _yaml_description(path: str | Path):
     """The loaded YAML description; a .urdf or .urdf.xacro is refused plainly: a stand is built
     from the description's finger templates, which a compiled URDF no longer holds."""
-    if Path(path).suffix not in (".yaml", ".yml"):
+    if not is_yaml_description(path):
         raise SoftsimError("the finger benches build their stand from a YAML description's finger "
                            "templates; give the YAML twin of this description", Location(path))
     return load_description(path)

@@ -32,6 +32,7 @@ from ruamel.yaml import YAML
 
 from softsim.bench.rig import FingerModel, FingerOverrides, FingerRig, finger_model, gripper_model
 from softsim.control.arm import ArmController
+from softsim.description.compiler import is_yaml_description
 from softsim.description.model import load_description
 from softsim.errors import SoftsimError
 from softsim.physics.solver import SolverSettings
@@ -324,7 +325,12 @@ def with_segments(scenario, segments: int):
 def _check_scaling(scenario, config: SpeedBenchConfig, folder: Path) -> None:
     """Refuse finger and object counts the scene cannot hold before any timing starts (they
     would otherwise fail minutes in): each finger variant must load as a description, and the
-    objects must fit on the belt at their spacing."""
+    objects must fit on the belt at their spacing; the description must be YAML, which the
+    variants edit."""
+    if not is_yaml_description(scenario.robot.description):
+        raise SoftsimError("the speed bench varies segments and fingers by editing the description: give a "
+                           f"scenario whose description is YAML (this one names "
+                           f"{Path(scenario.robot.description).name})", field_path="SCENARIO.yaml")
     for fingers in config.fingers:
         try:
             load_description(description_variant(scenario.robot.description, folder, fingers))

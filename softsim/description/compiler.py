@@ -116,6 +116,12 @@ URDF_SUFFIXES = (".xacro", ".urdf")
 other file is a YAML description."""
 
 
+def is_yaml_description(path: str | Path) -> bool:
+    """Whether a description file is YAML (editable: overrides, sweeps and the finger benches need
+    its templates) rather than URDF text (``.urdf``, ``.urdf.xacro``)."""
+    return Path(path).suffix.lower() not in URDF_SUFFIXES
+
+
 def compile_file(path: str | Path) -> CompiledModel:
     """Compile a description file: YAML, ``.xacro`` (through xacro), or an already tagged ``.urdf``."""
     from softsim.description.xacro_input import process_xacro

@@ -174,14 +174,15 @@ def _by_name(source: UrdfSource, elements: list[ET.Element]) -> dict[str, ET.Ele
 
 
 def _check_inertial(source: UrdfSource, link: ET.Element, where: str) -> None:
-    """A link's ``<inertial>``, where given: mass > 0 and finite, inertia diagonal >= 0 and finite."""
+    """A link's ``<inertial>``, where given: mass >= 0 and finite (0 is pybullet's static link, as
+    pybullet_data's kuka_iiwa base), inertia diagonal >= 0 and finite."""
     inertial = link.find("inertial")
     if inertial is None:
         return
     mass = inertial.find("mass")
     if mass is None:
         raise source.error(inertial, where, 'needs a <mass value="..."/> (kg)')
-    source.number(mass, "value", f"{where}.mass", greater_than=0)
+    source.number(mass, "value", f"{where}.mass", at_least=0)
     inertia = inertial.find("inertia")
     for attribute in INERTIA_DIAGONAL + INERTIA_OFF_DIAGONAL if inertia is not None else ():
         source.number(inertia, attribute, f"{where}.inertia", default=0.0,

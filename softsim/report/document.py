@@ -26,6 +26,7 @@ from ruamel.yaml import YAML
 
 import softsim
 from softsim.atomic_file import write_atomically
+from softsim.description.compiler import is_yaml_description
 from softsim.errors import SoftsimError
 from softsim.log.mcap_read import TrialLog, read_trial_log
 from softsim.physics.bending_map import load_calibration_file
@@ -253,7 +254,7 @@ def _calibration_file(results: ResultsDir) -> Path | None:
         from softsim.task.scenario import load_scenario
 
         description = Path(load_scenario(results.scenario_path).robot.description)
-        if description.suffix not in (".yaml", ".yml"):  # a .urdf(.xacro) carries its maps, no file
+        if not is_yaml_description(description):  # a .urdf(.xacro) carries its maps, no file
             return None
         document = YAML(typ="safe").load(description.read_text(encoding="utf-8")) or {}
         for channel in document.get("actuation", {}).get("channels", []):

@@ -103,14 +103,14 @@ def _scene_bounds(scene: SceneView) -> tuple[np.ndarray, np.ndarray]:
     return corners.min(axis=0), corners.max(axis=0)
 
 
-def gif_bytes(frames: list[Frame], frame_period_s: float, speed_up: float = 1.0) -> bytes:
-    """Frames as an animated GIF playing at ``speed_up`` times real time (Pillow)."""
+def gif_bytes(frames: list[Frame], frame_period_s: float) -> bytes:
+    """Frames as an animated GIF playing in real time (Pillow)."""
     from PIL import Image
 
     if not frames:
         raise ValueError("no frames to animate")
     images = [Image.fromarray(frame.rgb) for frame in frames]
-    duration_ms = max(20, int(math.floor(1000.0 * frame_period_s / speed_up)))
+    duration_ms = max(20, int(math.floor(1000.0 * frame_period_s)))
     buffer = io.BytesIO()
     images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:], duration=duration_ms,
                    loop=0, optimize=True)

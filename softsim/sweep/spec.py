@@ -36,6 +36,7 @@ from typing import Any, Literal
 
 from pydantic import Field, JsonValue, model_validator
 
+from softsim.description.compiler import is_yaml_description
 from softsim.description.model import Description, check_description, existing_file, load_description, resolve_path
 from softsim.source import (
     FieldPath, SourceDocument, StrictModel, dump_model, format_field_path, load_document, validate,
@@ -181,7 +182,7 @@ def load_sweep(path: str | Path) -> Sweep:
     update = {k: v for k, v in (("trials_per_object", spec.trials_per_object), ("seed", spec.seed)) if v is not None}
     base = base.model_copy(update=update)
     base_data = base.model_dump(mode="json")
-    if Path(base.robot.description).suffix not in (".yaml", ".yml"):  # each point's description is a YAML copy
+    if not is_yaml_description(base.robot.description):  # each point's description is an edited YAML copy
         raise document.error(("scenario",), f"a sweep needs a YAML description in its scenario (each point's "
                              f"description is written as an edited YAML copy); {spec.scenario!r} names "
                              f"{Path(base.robot.description).name}")

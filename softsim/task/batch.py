@@ -35,6 +35,7 @@ import numpy as np
 
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location, SoftsimError
+from softsim.source import read_text
 from softsim.sweep import SWEEP_YAML
 from softsim.task.observer import TrialInfo
 from softsim.task.planner import ArmPlan, plan_for
@@ -184,7 +185,7 @@ def prepare_output(out_dir: Path, record: str, record_text: str, columns: tuple[
         raise SoftsimError(f"{record} is missing, so nothing says which input the rows of trials.csv came from: "
                            "resume only a folder as it was written, or use another --out",
                            Location(record_path), "--resume")
-    if rows and record_path.read_text(encoding="utf-8") != record_text:
+    if rows and read_text(record_path) != record_text:
         raise SoftsimError(f"this folder holds a different {record_path.stem} (or trial count or seed); "
                            "resume with the same ones", Location(record_path), "--resume")
     done = {key: row for key, row in rows.items() if key in expected}
@@ -230,7 +231,7 @@ def read_complete_rows(path: Path, columns: tuple[str, ...], key_columns: tuple[
     rows: dict = {}
     if not path.is_file():
         return rows
-    text = path.read_text(encoding="utf-8")
+    text = read_text(path)
     if text and not text.endswith("\n"):  # a torn last line from a kill
         text = text[: text.rfind("\n") + 1]
     reader = csv.DictReader(io.StringIO(text))

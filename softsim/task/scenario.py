@@ -301,6 +301,9 @@ def check_with_robot(scenario: Scenario, document: SourceDocument) -> None:
         if error.location.file is not None or not error.field_path.startswith("robot."):
             raise
         raise document.error(tuple(error.field_path.split(".")), error.message) from None
+    if not compiled.channels:
+        raise document.error(("robot", "description"), "the description has no air channel (no softsim:channel "
+                             "tag): nothing would close the gripper")
     _check_pressures(scenario, compiled.channels, document)
     check_reach(scenario, document)
 

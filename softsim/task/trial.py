@@ -269,8 +269,6 @@ class _Timeline:
         schedule = scenario.schedule
         speed = draw.belt_speed_m_s
         distance = schedule.station_distance_m - schedule.start_distance_m
-        if distance > 0 and speed <= 0:
-            raise SoftsimError("the belt is stopped: the object never arrives", field_path="world.conveyor.belt_speed_m_s")
         arrival_s = distance / speed if distance > 0 else 0.0
         self.stop_step = round(arrival_s / dt)
         settle = hold("wait", plan.start_rad, self.stop_step + round(BELT_STOP_SETTLE_S / dt))

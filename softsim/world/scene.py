@@ -37,7 +37,7 @@ import pybullet as p
 import xml.etree.ElementTree as ET
 
 from softsim.atomic_file import write_atomically
-from softsim.description.compiler import URDF_SUFFIXES, CompiledModel, compile_description, compile_file
+from softsim.description.compiler import CompiledModel, compile_description, compile_file, is_yaml_description
 from softsim.description.fixed_frames import CarriedFrame, carried_frames
 from softsim.description.model import CylinderPalm, FingerLayout, check_description, load_description
 from softsim.errors import SoftsimError
@@ -66,7 +66,7 @@ def compile_robot(robot) -> CompiledModel:
     only (a ``.urdf.xacro`` or ``.urdf`` is compiled as it is, so setting one is an error).
     """
     overrides = robot.overrides
-    if Path(robot.description).suffix in URDF_SUFFIXES:
+    if not is_yaml_description(robot.description):
         given = [name for name, value in overrides if value is not None]
         if given:
             raise SoftsimError(f"{Path(robot.description).name} is compiled as written: overrides apply to a "
