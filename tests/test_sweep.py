@@ -23,7 +23,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from softsim.cli.main import cli
 from softsim.errors import SoftsimError
 from softsim.report.sweep import read_sweep_results, requirement, section_figure, section_table
-from softsim.report.value_labels import point_label, value_label
+from softsim.value_labels import point_label, value_label
 from softsim.sweep.executors import LocalExecutor, RayExecutor
 from softsim.sweep.points import WORKER_EXIT_ENV
 from softsim.sweep.runner import run_sweep

@@ -6,5 +6,4 @@
 - :mod:`softsim.report.results`: reading a results folder and bench CSVs.
 - :mod:`softsim.report.snapshots`: ``SnapshotObserver`` (TinyRenderer frames of a trial), GIF.
 - :mod:`softsim.report.sweep`: the sweep section (success, slip and cost per point).
-- :mod:`softsim.report.value_labels`: settings as they read on axes and in tables (1/240 s).
 """

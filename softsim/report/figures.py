@@ -27,7 +27,7 @@ from softsim.physics.bending_map import BendingMap  # noqa: E402
 from softsim.report.snapshots import Frame  # noqa: E402
 from softsim.report.statistics import ObjectSuccess  # noqa: E402
 from softsim.task.trial import OUTCOMES  # noqa: E402
-from softsim.report.value_labels import step_label  # noqa: E402
+from softsim.value_labels import step_label  # noqa: E402
 
 OUTCOME_COLOURS = {"success": "#2ca02c", "dropped": "#ff7f0e", "missed": "#7f7f7f", "misplaced": "#bcbd22",
                    "diverged": "#d62728", "error": "#9467bd"}

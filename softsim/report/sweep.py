@@ -25,8 +25,9 @@ from matplotlib.figure import Figure  # noqa: E402
 from ruamel.yaml import YAML  # noqa: E402
 
 from softsim.report.results import read_csv_rows  # noqa: E402
-from softsim.report.value_labels import point_label, tick_width_in, value_label  # noqa: E402
-from softsim.sweep import ALL_OBJECTS, SWEEP_YAML  # noqa: E402
+from softsim.value_labels import point_label, tick_width_in, value_label  # noqa: E402
+from softsim.sweep import ALL_OBJECTS  # noqa: E402
+from softsim.task.batch import SWEEP_YAML  # noqa: E402
 
 FIDELITY_FIELDS = ("segments",)
 """Last parts of field paths whose larger values are finer models."""

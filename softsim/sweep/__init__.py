@@ -9,7 +9,5 @@
 Format and guarantees: ``docs/sweeps.md``.
 """
 
-SWEEP_YAML = "sweep.yaml"
-"""The sweep file a sweep's output folder holds: its points and their values."""
 ALL_OBJECTS = "all"
 """The ``object`` of summary rows that pool every object of a point."""

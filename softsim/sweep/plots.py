@@ -16,7 +16,7 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from softsim.atomic_file import write_atomically  # noqa: E402
-from softsim.report.value_labels import point_label, tick_width_in, value_label  # noqa: E402
+from softsim.value_labels import point_label, tick_width_in, value_label  # noqa: E402
 
 SUCCESS_PNG = "success_rate.png"
 HEATMAP_PNG = "heatmap.png"

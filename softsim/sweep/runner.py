@@ -36,12 +36,13 @@ from ruamel.yaml import YAML
 
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location, SoftsimError
-from softsim.sweep import ALL_OBJECTS, SWEEP_YAML
+from softsim.sweep import ALL_OBJECTS
 from softsim.sweep.plots import write_plots
 from softsim.sweep.points import run_point_trial
 from softsim.sweep.spec import Sweep
 from softsim.task.batch import (
     SUMMARY_CSV,
+    SWEEP_YAML,
     TRIALS_CSV,
     ObjectSummary,
     ResultFiles,

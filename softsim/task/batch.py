@@ -36,7 +36,6 @@ import numpy as np
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location, SoftsimError
 from softsim.source import read_text
-from softsim.sweep import SWEEP_YAML
 from softsim.task.observer import TrialInfo
 from softsim.task.planner import ArmPlan, plan_for
 from softsim.task.scenario import Scenario, dump_scenario, with_overrides
@@ -46,6 +45,8 @@ from softsim.task.workers import JobOutcome, LocalExecutor, WorkerDied, map_with
 TRIALS_CSV = "trials.csv"
 SUMMARY_CSV = "summary.csv"
 SCENARIO_YAML = "scenario.yaml"
+SWEEP_YAML = "sweep.yaml"
+"""The sweep file a sweep's output folder holds (``softsim.sweep.runner``): its points and their values."""
 RECORDS = {SCENARIO_YAML: "a run's", SWEEP_YAML: "a sweep's"}
 """The record file each kind of output folder holds (its resolved input), and how messages name that kind."""
 WILSON_Z = 1.959963984540054  # two-sided 95 %
