@@ -61,10 +61,14 @@ BAD = {
     "bad name": ("name: quick", 'name: "a/b"', "name", "must use only the characters A-Za-z0-9_.- (got 'a/b')"),
     "task pressure above the channels' maximum": (
         "robot:", "task: {pressure_pa: 1.0e9}\nrobot:", "task.pressure_pa",
-        "1e+09 Pa is above the maximum of the description's channel 'ch0' (max_pressure_pa 60000 Pa)"),
+        "1e+09 Pa (1.05e+09 Pa with its noise) is above the maximum of the description's channel 'ch0' "
+        "(max_pressure_pa 60000 Pa)"),
+    "task pressure whose noise passes the channels' maximum": (
+        "robot:", "task: {pressure_pa: 58000}\nrobot:", "task.pressure_pa",
+        "58000 Pa (60900 Pa with its noise) is above the maximum"),
     "object pressure above the channels' maximum": (
         "{object: dwarf}", "{object: dwarf, pressure_pa: 60001}", "objects[0].pressure_pa",
-        "60001 Pa is above the maximum of the description's channel 'ch0'"),
+        "60001 Pa (63001.1 Pa with its noise) is above the maximum of the description's channel 'ch0'"),
     "long vector": ("grasp_offset_m: [-0.021, 0.0]", "grasp_offset_m: [-0.021, 0.0, 1.0]",
                     "objects[1].grasp_offset_m", "must have at most 2 items (got 3)"),
 }

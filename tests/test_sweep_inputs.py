@@ -111,8 +111,8 @@ def test_a_step_too_small_for_the_span_is_refused(tmp_path):
 
 def test_a_point_pressure_above_the_channels_maximum_is_refused_at_its_value(tmp_path):
     path = _sweep_file(tmp_path, "  - {path: task.pressure_pa, values: [40000, 70000]}\n")
-    assert _refused(path) == (f"{path}:4:46: task.pressure_pa: 70000 Pa is above the maximum of the description's "
-                              "channel 'ch0' (max_pressure_pa 60000 Pa), which would clamp it")
+    assert _refused(path) == (f"{path}:4:46: task.pressure_pa: 70000 Pa (73500 Pa with its noise) is above the "
+                              "maximum of the description's channel 'ch0' (max_pressure_pa 60000 Pa), which would clamp it")
 
 
 @pytest.fixture

@@ -309,18 +309,21 @@ def check_with_robot(scenario: Scenario, document: SourceDocument) -> None:
 
 
 def _check_pressures(scenario: Scenario, channels, document: SourceDocument) -> None:
-    """Raise at the first grasp pressure above a channel's maximum (every channel gets the grasp
-    pressure, which the channel would clamp to its maximum without a word)."""
+    """Raise at the first grasp pressure that, with its per-channel noise at the top of its range
+    (``randomisation.pressure_fraction``), passes a channel's maximum: every channel gets the
+    grasp pressure, and the channel would clamp it without a word."""
     lowest = min(channels, key=lambda channel: channel.max_pressure_pa)
     pressures = [(("objects", i, "pressure_pa"), o.pressure_pa) for i, o in enumerate(scenario.objects)
                  if o.pressure_pa is not None]
     if len(pressures) < len(scenario.objects):  # some object grasps at the task's pressure
         pressures.insert(0, (("task", "pressure_pa"), scenario.task.pressure_pa))
+    noise = 1.0 + scenario.randomisation.pressure_fraction
     for where, pressure_pa in pressures:
-        if pressure_pa > lowest.max_pressure_pa:
-            raise document.error(where, f"{pressure_pa:g} Pa is above the maximum of the description's channel "
-                                 f"{lowest.name!r} (max_pressure_pa {lowest.max_pressure_pa:g} Pa), which would "
-                                 "clamp it")
+        if pressure_pa * noise > lowest.max_pressure_pa:
+            noisy = f" ({pressure_pa * noise:g} Pa with its noise)" if noise > 1.0 else ""
+            raise document.error(where, f"{pressure_pa:g} Pa{noisy} is above the maximum of the description's "
+                                 f"channel {lowest.name!r} (max_pressure_pa {lowest.max_pressure_pa:g} Pa), which "
+                                 "would clamp it")
 
 
 def _resolve(scenario: Scenario, document: SourceDocument) -> Scenario:
