@@ -200,7 +200,7 @@ def test_regression_compare_reports_changes_readably(tmp_path):
     (lambda text: text[:text.rindex(",")], 3, "wrong number of cells"),  # a row cut mid-way
     (lambda text: text.replace(",22,", ",abc,"), 2, "lift_height_cm must be whole centimetres"),
     (lambda text: text.replace("success", "won", 1), 2, "unknown outcome 'won'"),
-    (lambda text: text.replace("tap", "t\udcffp"), None, "not UTF-8 text"),
+    (lambda text: text.replace("tap", "t\udcffp"), 3, "not UTF-8 text"),
 ])
 def test_a_damaged_baseline_is_refused_at_its_line_before_any_trial(tmp_path, damage, line, message):
     path = regression.write_baseline(tmp_path / "regression.csv", _rows())

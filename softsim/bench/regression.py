@@ -19,6 +19,7 @@ from pathlib import Path
 
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location, SoftsimError
+from softsim.source import read_text
 from softsim.task.batch import run_batch
 from softsim.task.trial import OUTCOMES
 
@@ -62,10 +63,7 @@ def read_baseline(path: Path) -> list[dict[str, str]]:
     if not path.is_file():
         raise SoftsimError("no baseline here; write one with `softsim bench regression --update`",
                            Location(path), "--baseline")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as error:
-        raise SoftsimError(f"not UTF-8 text (byte {error.start})", Location(path), "--baseline") from None
+    text = read_text(path)
     reader = csv.DictReader(io.StringIO(text))
     if tuple(reader.fieldnames or ()) != COLUMNS:
         raise SoftsimError(f"expected columns {', '.join(COLUMNS)}, found {reader.fieldnames}",

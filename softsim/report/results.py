@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from softsim.errors import Location, SoftsimError
+from softsim.source import read_text
 from softsim.task.trial import OUTCOMES
 
 SCENARIO_FILE = "scenario.yaml"
@@ -58,12 +59,7 @@ def read_csv_rows(path: Path, required: tuple[str, ...] = ()) -> list[dict[str, 
     """Rows of a CSV file as dicts; lines starting with ``#`` are notes; ``required`` columns
     checked. A row with more or fewer cells than the header is an error at its line, but for a
     last line cut by a kill (no line end), which is left out as a resume leaves it out."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as error:
-        raise SoftsimError(f"not UTF-8 text (byte {error.start}): not a table softsim wrote", Location(path)) from None
-    except OSError as error:
-        raise SoftsimError(f"cannot read: {error}", Location(path)) from None
+    text = read_text(path)
     if text and not text.endswith("\n"):
         text = text[:text.rfind("\n") + 1]
     numbered = [(number, line) for number, line in enumerate(text.splitlines(), start=1) if not line.startswith("#")]
