@@ -55,7 +55,7 @@ def _refused(runner, tmp_path, command: str, source: Path) -> str:
 @pytest.mark.parametrize(
     "old, new, expected",
     [
-        ('mass="0.12"', 'mass="-0.12"', "link[palm].inertial.mass.value: must be > 0 (got '-0.12')"),
+        ('mass="0.12"', 'mass="-0.12"', "link[palm].inertial.mass.value: must be >= 0 (got '-0.12')"),
         ('flange="link6"', 'flange="link9"', "joint[palm_joint].parent: link 'link9' does not exist"),
         ('max_pressure_pa="60000"', 'max_pressure_pa="0"', "channel[ch0].max_pressure_pa: must be > 0"),
         ('model="${bending_model}"', 'model="spline"', "channel[ch0]: unknown bending model 'spline'"),
@@ -70,7 +70,7 @@ def test_xacro_gets_the_structural_checks(runner, tmp_path, command, old, new, e
 @pytest.mark.parametrize(
     "old, new, expected",
     [
-        ('<mass value="0.12"', '<mass value="-0.12"', "link[palm].inertial.mass.value: must be > 0 (got '-0.12')"),
+        ('<mass value="0.12"', '<mass value="-0.12"', "link[palm].inertial.mass.value: must be >= 0 (got '-0.12')"),
         ('<mass value="0.12"', '<mass value="nan"', "link[palm].inertial.mass.value: must be a finite number (got 'nan')"),
         ('<parent link="link6"', '<parent link="link9"', "joint[palm_joint].parent: link 'link9' does not exist"),
         ('<joint name="palm_joint"', '<joint name="joint1"', "joint[joint1]: two <joint>s are named 'joint1'"),
@@ -109,15 +109,15 @@ def test_urdf_arm_of_a_yaml_description_is_checked_at_its_own_line(runner, tmp_p
     import pybullet_data
 
     arm = (Path(pybullet_data.getDataPath()) / "xarm" / "xarm6_robot.urdf").read_text()
-    arm = arm.replace('<mass value="1.71"', '<mass value="0"', 1)
+    arm = arm.replace('<mass value="1.71"', '<mass value="-1"', 1)
     (tmp_path / "arm.urdf").write_text(arm)
     text = (DESCRIPTIONS / "pneunet3.yaml").read_text()
     text = re.sub(r"path: pybullet_data:xarm/xarm6_robot.urdf", "path: arm.urdf", text)
     assert "path: arm.urdf" in text
     (tmp_path / "robot.yaml").write_text(text.replace("calibration/", f"{DESCRIPTIONS}/calibration/"))
-    position = _position(arm, arm.index('<mass value="0"'))
+    position = _position(arm, arm.index('<mass value="-1"'))
     assert _refused(runner, tmp_path, "check", tmp_path / "robot.yaml").startswith(
-        f"error: {tmp_path / 'arm.urdf'}:{position}: link[link2].inertial.mass.value: must be > 0 (got '0')")
+        f"error: {tmp_path / 'arm.urdf'}:{position}: link[link2].inertial.mass.value: must be >= 0 (got '-1')")
 
 
 def _scenario(tmp_path: Path, robot_lines: str) -> Path:
