@@ -29,18 +29,20 @@ from softsim.atomic_file import write_atomically
 from softsim.description.compiler import is_yaml_description
 from softsim.errors import SoftsimError
 from softsim.log.mcap_read import TrialLog, read_trial_log
-from softsim.physics.bending_map import load_calibration_file
+from softsim.physics.bending_map import CalibrationFile
 from softsim.physics.calibration import read_calibration_csv
 from softsim.report import figures
 from softsim.report.results import ResultsDir, bench_tables, find_baseline, read_results
 from softsim.report import sweep as sweep_report
 from softsim.report.snapshots import SnapshotObserver, gif_bytes
 from softsim.report.statistics import outcome_counts, success_table, success_table_from_summary
+from softsim.source import load_model
 from softsim.task.trial import OUTCOMES
 
 DEFAULT_CALIBRATION = Path(__file__).resolve().parents[2] / "descriptions" / "calibration" / "pneunet_default.yaml"
 GIF_FRAME_PERIOD_S = 0.1
 FIGURE_DPI = 100
+DEFAULT_TOP_PRESSURE_PA = 60000.0  # the calibration curve's range when the file states none
 
 
 @dataclass
@@ -155,19 +157,20 @@ def _calibration_section(results: ResultsDir, images: dict[str, bytes]) -> Secti
         section.text.append("No calibration file named by the description (its channels carry their maps "
                             "inline, or it is a .urdf or .urdf.xacro).")
         return section
-    bending_map = load_calibration_file(calibration_path)
-    document = YAML(typ="safe").load(calibration_path.read_text(encoding="utf-8")) or {}
-    data_path = _calibration_data(calibration_path, document.get("source_data"))
+    calibration = load_model(CalibrationFile, calibration_path)
+    bending_map = calibration.bending_map()
+    data_path = _calibration_data(calibration_path, calibration.source_data)
     pressure_pa = tip_angle_rad = None
     if data_path is not None:
         pressure_pa, tip_angle_rad = read_calibration_csv(data_path)
-    top_pa = float(document.get("pressure_range_pa", [0.0, 60000.0])[1])
+    top_pa = calibration.pressure_range_pa[1] if calibration.pressure_range_pa else DEFAULT_TOP_PRESSURE_PA
     section.text.append(f"Map {bending_map.model}, parameters {', '.join(f'{v:.6g}' for v in bending_map.parameters)} "
                         f"(from {_shown(calibration_path)}); data: {_shown(data_path) if data_path else 'not found'}.")
-    if "residual_rms_rad" in document:
-        section.text.append(f"Residual RMS {document['residual_rms_rad']:.4g} rad over {document.get('n_points', '?')} points.")
-    if "provenance" in document:
-        section.text.append(f"Provenance: {document['provenance']}")
+    if calibration.residual_rms_rad is not None:
+        points = calibration.n_points if calibration.n_points is not None else "?"
+        section.text.append(f"Residual RMS {calibration.residual_rms_rad:.4g} rad over {points} points.")
+    if calibration.provenance:
+        section.text.append(f"Provenance: {calibration.provenance}")
     section.images.append(_save(figures.calibration_figure(pressure_pa, tip_angle_rad, bending_map, top_pa),
                                 "report_calibration.png", images, "calibration curve"))
     return section
