@@ -12,7 +12,6 @@ finest's 95 % interval: the fidelity the scene requires, with its speed-up over 
 from __future__ import annotations
 
 import math
-import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,9 +24,10 @@ from matplotlib.figure import Figure  # noqa: E402
 from ruamel.yaml import YAML  # noqa: E402
 
 from softsim.report.results import read_csv_rows  # noqa: E402
-from softsim.value_labels import point_label, tick_width_in, value_label  # noqa: E402
 from softsim.sweep import ALL_OBJECTS  # noqa: E402
+from softsim.sweep.plots import plot_success, points_figure_width_in, wrapped_title  # noqa: E402
 from softsim.task.batch import SWEEP_YAML  # noqa: E402
+from softsim.value_labels import point_label, value_label  # noqa: E402
 
 FIDELITY_FIELDS = ("segments",)
 """Last parts of field paths whose larger values are finer models."""
@@ -166,9 +166,6 @@ def _cell(value: float) -> str:
     return f"{value:.2f}" if math.isfinite(value) else "-"
 
 
-TITLE_CHARACTERS = 70
-"""A longer title (a long sweep name) wraps onto more lines."""
-
 
 def section_figure(results: SweepResults) -> Figure:
     """Success rate with 95 % intervals (left axis) and wall time per trial (right axis) per point;
@@ -180,18 +177,13 @@ def section_figure(results: SweepResults) -> Figure:
               else f"point {r.point}\n" + point_label(results.columns, r.values, "\n") for r in rows]
     slip_mm = [1e3 * r.median_slip_m for r in rows]
     with_slip = any(math.isfinite(s) for s in slip_mm)
-    width_in = max(8.0, len(rows) * max(0.8, tick_width_in(labels)) + 2.0)
+    width_in = points_figure_width_in(labels, least_in=8.0, per_point_in=0.8)
     figure = Figure(figsize=(width_in, 6.5 if with_slip else 4.0), layout="constrained")
     panels = figure.subplots(2 if with_slip else 1, 1, sharex=True, squeeze=False,
                              height_ratios=(3, 2) if with_slip else None)[:, 0]
     x = list(range(len(rows)))
     success = panels[0]
-    success.errorbar(x, [100 * r.rate for r in rows],
-                     yerr=[[max(0.0, 100 * (r.rate - r.ci_low)) for r in rows],  # rounded bounds
-                           [max(0.0, 100 * (r.ci_high - r.rate)) for r in rows]],
-                     fmt="o", capsize=4, color="#1f77b4")
-    success.set_ylim(-5, 105)
-    success.set_ylabel("success rate (%),\n95 % Wilson interval", color="#1f77b4")
+    plot_success(success, x, [r.rate for r in rows], [r.ci_low for r in rows], [r.ci_high for r in rows])
     cost = success.twinx()
     cost.plot(x, [r.median_wall_time_s for r in rows], "s--", color="#d62728")
     cost.set_ylabel("median wall time\nper trial (s)", color="#d62728")
@@ -204,5 +196,5 @@ def section_figure(results: SweepResults) -> Figure:
     panels[-1].set_xticks(x, labels, fontsize=9 if one else 8)
     panels[-1].set_xlabel(results.columns[0] if one else ", ".join(results.columns))
     title = f"{results.name}: success{', slip' if with_slip else ''} and cost per point"
-    success.set_title("\n".join(textwrap.wrap(title, TITLE_CHARACTERS)))
+    success.set_title(wrapped_title(title, width_in))
     return figure

@@ -29,23 +29,41 @@ def success_figure(sweep, points) -> Figure:
     """Success rate of every point (all objects), with its 95 % Wilson interval."""
     one = len(sweep.columns) == 1
     labels = [point_label(sweep.columns, p.values, "\n") for p in points]  # several parameters: a line each
-    width_in = max(5.0, len(points) * max(0.7, tick_width_in(labels)) + 2)
+    width_in = points_figure_width_in(labels, least_in=5.0, per_point_in=0.7)
     figure = Figure(figsize=(width_in, 4), layout="constrained")
     axes = figure.add_subplot()
     x = np.arange(len(points))
-    rate = np.array([100 * p.pooled.success_rate for p in points])
-    low = np.array([100 * p.pooled.ci_low for p in points])
-    high = np.array([100 * p.pooled.ci_high for p in points])
-    axes.errorbar(x, rate, yerr=np.maximum(0.0, [rate - low, high - rate]),  # Wilson bounds round past the rate at 0 and 1
-                  fmt="o", capsize=4, color="#1f77b4")
+    plot_success(axes, x, [p.pooled.success_rate for p in points], [p.pooled.ci_low for p in points],
+                 [p.pooled.ci_high for p in points])
     axes.set_xticks(x, labels, fontsize=None if one else 8)
     axes.set_xlabel(sweep.columns[0] if one else ", ".join(sweep.columns))
-    axes.set_ylabel("success rate (%),\n95 % Wilson interval")
-    axes.set_ylim(-5, 105)
-    title = f"{sweep.name}: success per point ({points[0].pooled.trials} trials per point)"
-    axes.set_title("\n".join(textwrap.wrap(title, int(TITLE_CHARACTERS_PER_IN * width_in))), fontsize=11)
+    axes.set_title(wrapped_title(f"{sweep.name}: success per point ({points[0].pooled.trials} trials per point)",
+                                 width_in), fontsize=11)
     axes.grid(alpha=0.3)
     return figure
+
+
+SUCCESS_COLOUR = "#1f77b4"
+
+
+def plot_success(axes, x, rate, low, high) -> None:
+    """Success rates (fractions) at ``x`` with their 95 % Wilson intervals, in per cent on a
+    0-100 axis; the sweep's figure and the report's sweep section draw them alike."""
+    rate, low, high = (100 * np.asarray(v, dtype=float) for v in (rate, low, high))
+    axes.errorbar(x, rate, yerr=np.maximum(0.0, [rate - low, high - rate]),  # Wilson bounds round past the rate at 0 and 1
+                  fmt="o", capsize=4, color=SUCCESS_COLOUR)
+    axes.set_ylim(-5, 105)
+    axes.set_ylabel("success rate (%),\n95 % Wilson interval", color=SUCCESS_COLOUR)
+
+
+def points_figure_width_in(labels: list[str], least_in: float, per_point_in: float) -> float:
+    """Width (in) of a figure with a tick per point: room for the widest label, at least ``least_in``."""
+    return max(least_in, len(labels) * max(per_point_in, tick_width_in(labels)) + 2.0)
+
+
+def wrapped_title(title: str, width_in: float) -> str:
+    """``title`` wrapped to the figure's width (:data:`TITLE_CHARACTERS_PER_IN`)."""
+    return "\n".join(textwrap.wrap(title, int(TITLE_CHARACTERS_PER_IN * width_in)))
 
 
 def heatmap_figure(sweep, points) -> Figure:
