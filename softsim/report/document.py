@@ -22,11 +22,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from matplotlib.figure import Figure
-from ruamel.yaml import YAML
 
 import softsim
 from softsim.atomic_file import write_atomically
 from softsim.description.compiler import is_yaml_description
+from softsim.description.model import FileCalibration, load_description
 from softsim.errors import SoftsimError
 from softsim.log.mcap_read import TrialLog, read_trial_log
 from softsim.physics.bending_map import CalibrationFile
@@ -252,18 +252,18 @@ def _chosen_log(results: ResultsDir, trial: int | None) -> TrialLog | None:
 
 
 def _calibration_file(results: ResultsDir) -> Path | None:
-    """The calibration file of the scenario's description's first channel, else the shipped default."""
+    """The calibration file of the first of the scenario's description's channels that names one,
+    else the shipped default."""
     if results.scenario_path is not None:
         from softsim.task.scenario import load_scenario
 
         description = Path(load_scenario(results.scenario_path).robot.description)
         if not is_yaml_description(description):  # a .urdf(.xacro) carries its maps, no file
             return None
-        document = YAML(typ="safe").load(description.read_text(encoding="utf-8")) or {}
-        for channel in document.get("actuation", {}).get("channels", []):
-            calibration = channel.get("calibration", {})
-            if isinstance(calibration, dict) and "file" in calibration:
-                return (description.parent / calibration["file"]).resolve()
+        loaded = load_description(description)  # as the run read it, not a second raw parse
+        for channel in loaded.description.actuation.channels:
+            if isinstance(channel.calibration, FileCalibration):
+                return loaded.resolve_path(channel.calibration.file)
         return None
     return DEFAULT_CALIBRATION if DEFAULT_CALIBRATION.is_file() else None
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from softsim.errors import Location, SoftsimError
 from softsim.source import read_text
+from softsim.task.batch import complete_lines
 from softsim.task.trial import OUTCOMES
 
 SCENARIO_FILE = "scenario.yaml"
@@ -59,9 +60,7 @@ def read_csv_rows(path: Path, required: tuple[str, ...] = ()) -> list[dict[str, 
     """Rows of a CSV file as dicts; lines starting with ``#`` are notes; ``required`` columns
     checked. A row with more or fewer cells than the header is an error at its line, but for a
     last line cut by a kill (no line end), which is left out as a resume leaves it out."""
-    text = read_text(path)
-    if text and not text.endswith("\n"):
-        text = text[:text.rfind("\n") + 1]
+    text = complete_lines(read_text(path))
     numbered = [(number, line) for number, line in enumerate(text.splitlines(), start=1) if not line.startswith("#")]
     reader = csv.DictReader(line for _, line in numbered)
     missing = [name for name in required if name not in (reader.fieldnames or ())]

@@ -223,6 +223,11 @@ def _read_rows(path: Path) -> dict[int, dict]:
     return read_complete_rows(path, TrialResult.columns(), ("trial",))
 
 
+def complete_lines(text: str) -> str:
+    """A table's text without a last line cut by a kill mid-write (one with no line end)."""
+    return text if not text or text.endswith("\n") else text[: text.rfind("\n") + 1]
+
+
 def read_complete_rows(path: Path, columns: tuple[str, ...], key_columns: tuple[str, ...]) -> dict:
     """Complete rows of a results CSV keyed by ``key_columns`` (ints; a single key is not a tuple).
 
@@ -232,10 +237,7 @@ def read_complete_rows(path: Path, columns: tuple[str, ...], key_columns: tuple[
     rows: dict = {}
     if not path.is_file():
         return rows
-    text = read_text(path)
-    if text and not text.endswith("\n"):  # a torn last line from a kill
-        text = text[: text.rfind("\n") + 1]
-    reader = csv.DictReader(io.StringIO(text))
+    reader = csv.DictReader(io.StringIO(complete_lines(read_text(path))))
     if reader.fieldnames is not None and tuple(reader.fieldnames) != columns:
         missing = [c for c in columns if c not in reader.fieldnames]
         extra = [c for c in reader.fieldnames if c not in columns]
