@@ -24,6 +24,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from ruamel.yaml import YAML  # noqa: E402
 
 from softsim.report.results import read_csv_rows  # noqa: E402
+from softsim.source import read_text  # noqa: E402
 from softsim.sweep import ALL_OBJECTS  # noqa: E402
 from softsim.sweep.plots import plot_success, points_figure_width_in, wrapped_title  # noqa: E402
 from softsim.task.batch import SWEEP_YAML  # noqa: E402
@@ -78,7 +79,7 @@ def read_sweep_results(folder: str | Path) -> SweepResults | None:
     folder = Path(folder)
     if not (folder / SWEEP_YAML).is_file() or not (folder / "summary.csv").is_file():
         return None
-    sweep = YAML(typ="safe", pure=True).load((folder / SWEEP_YAML).read_text(encoding="utf-8"))
+    sweep = YAML(typ="safe", pure=True).load(read_text(folder / SWEEP_YAML))
     values = {p["point"]: tuple(p["values"]) for p in sweep["points"]}
     first_mode = _median_per_point(folder / "trials.csv", "first_mode_ratio")
     slip_m = _median_per_point(folder / "trials.csv", "slip_m")
