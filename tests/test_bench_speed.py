@@ -79,6 +79,24 @@ def test_loglog_slope_recovers_a_power_law():
     assert math.isnan(speed.loglog_slope([5], [1.0]))
 
 
+def test_segment_panel_shows_trial_and_stand_with_their_slopes_and_plain_ticks():
+    from softsim.bench.speed_figures import speed_figure
+
+    def row(section, case, x=None, cost=None, ratio=None):
+        return {"section": section, "case": case, "x": x, "wall_s_per_sim_s": cost, "ratio": ratio,
+                "real_time_factor": None, "steps_per_s": None}
+
+    rows = [row("segments", str(n), n, 0.01 * n) for n in (2, 5, 10, 30, 40)]
+    rows += [row("segments", "50", 50, math.nan)]   # a refused case: not drawn
+    rows += [row("finger_segments", str(n), n, 0.001 * n**0.6) for n in (2, 5, 10, 30, 40, 50)]
+    rows += [row("slope", "segments", ratio=1.0), row("slope", "finger_segments", ratio=0.6)]
+    panel = speed_figure(rows).axes[2]
+    panel.figure.canvas.draw()
+    labels = [text.get_text() for text in panel.get_legend().get_texts()]
+    assert labels == ["trial loop: slope 1.00", "one finger on the stand: slope 0.60"]
+    assert [tick.get_text() for tick in panel.get_xticklabels()] == ["2", "5", "10", "30", "40", "50"]
+
+
 def test_steady_worker_throughput_cancels_the_start_up():
     """Batches of 10 and 20 trials: one worker pays 2 s of start-up and 1 s per trial, two
     workers 2 s more start-up and half a second per trial (each trial itself taking 1.25 s in

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator
 
 
 def speed_figure(rows: Sequence[dict]) -> Figure:
@@ -32,12 +33,7 @@ def speed_figure(rows: Sequence[dict]) -> Figure:
     steps.set_xlabel("steps per wall second")
     steps.set_title("bare stepSimulation against the solver and the loop")
 
-    seg = [r for r in rows if r["section"] == "segments"]
-    slope = next((r["ratio"] for r in rows if r["section"] == "slope" and r["case"] == "segments"), np.nan)
-    segments.loglog([r["x"] for r in seg], [r["wall_s_per_sim_s"] for r in seg], "o-")
-    segments.set_xlabel("segments per finger")
-    segments.set_ylabel("wall s per simulated s (trial loop)")
-    segments.set_title(f"cost against segments: log-log slope {slope:.2f}")
+    _segment_panel(segments, rows)
 
     for section, marker in (("fingers", "o-"), ("objects", "s-"), ("workers", "^-"), ("workers_steady", "v--")):
         mine = [r for r in rows if r["section"] == section]
@@ -46,9 +42,34 @@ def speed_figure(rows: Sequence[dict]) -> Figure:
     others.set_xlabel("fingers / objects on the belt / worker processes")
     others.set_ylabel("cost ratio to the first case (workers: throughput ratio)")
     others.set_title("scaling")
-    others.legend()
+    if others.lines:
+        others.legend()
     figure.tight_layout()
     return figure
+
+
+def _segment_panel(axes, rows: Sequence[dict]) -> None:
+    """Cost against segments per finger, log-log, for the whole trial and for one finger on its
+    stand, each labelled with its slope; ticks at the measured counts, written as plain numbers
+    (matplotlib's log ticks wrote 3x10^0 and 4x10^0 over each other)."""
+    counts = set()
+    for section, label in (("segments", "trial loop"), ("finger_segments", "one finger on the stand")):
+        mine = [r for r in rows if r["section"] == section and np.isfinite(r["wall_s_per_sim_s"])]
+        if not mine:
+            continue
+        slope = next((r["ratio"] for r in rows if r["section"] == "slope" and r["case"] == section), np.nan)
+        axes.loglog([r["x"] for r in mine], [r["wall_s_per_sim_s"] for r in mine], "o-",
+                    label=f"{label}: slope {slope:.2f}")
+        counts.update(r["x"] for r in mine)
+    axes.xaxis.set_major_locator(FixedLocator(sorted(counts)))
+    axes.xaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    axes.xaxis.set_minor_locator(NullLocator())
+    axes.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    axes.yaxis.set_minor_formatter(NullFormatter())
+    axes.set_xlabel("segments per finger")
+    axes.set_ylabel("wall s per simulated s")
+    axes.set_title("cost against segments (log-log)")
+    axes.legend()
 
 
 def peers_figure(rows: Sequence[dict]) -> Figure:
