@@ -24,7 +24,6 @@ if it never completes, its row says ``error`` with the reason.
 
 from __future__ import annotations
 
-import csv
 import io
 import json
 from collections.abc import Iterable
@@ -46,6 +45,7 @@ from softsim.task.batch import (
     TRIALS_CSV,
     ObjectSummary,
     ResultFiles,
+    appending_rows,
     csv_text,
     expand_trials,
     prepare_output,
@@ -159,27 +159,18 @@ def _run(sweep: Sweep, todo: list[tuple[int, TrialSpec]], trials_path: Path, exe
 
     Returns how many trials were restarted at least once.
     """
-    from tqdm import tqdm
-
     tasks = {task.point: task for task in sweep.tasks}
     values = {point.point: point.values for point in sweep.points}
     retried = 0
-    bar = tqdm(total=total, initial=done, unit="trial", desc=sweep.name, disable=not progress, dynamic_ncols=True)
-    with open(trials_path, "a", encoding="utf-8", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=trial_columns(sweep), lineterminator="\n")
-        try:
-            jobs = [(tasks[point], spec) for point, spec in todo]
-            for outcome in map_with_retries(executor, run_point_trial, jobs, max_attempts):
-                point, spec = todo[outcome.index]
-                result = trial_row(outcome, spec)
-                retried += bool(outcome.retry_reason)
-                writer.writerow({"point": str(point), **_value_cells(sweep, values[point]),
-                                 **result, "attempts": str(outcome.attempts), "retry_reason": outcome.retry_reason})
-                stream.flush()
-                bar.update(1)
-                bar.set_postfix_str(f"point {point} {result['object']}: {result['outcome']}", refresh=False)
-        finally:
-            bar.close()
+    with appending_rows(trials_path, trial_columns(sweep), sweep.name, progress, total, done) as append:
+        jobs = [(tasks[point], spec) for point, spec in todo]
+        for outcome in map_with_retries(executor, run_point_trial, jobs, max_attempts):
+            point, spec = todo[outcome.index]
+            result = trial_row(outcome, spec)
+            retried += bool(outcome.retry_reason)
+            append({"point": str(point), **_value_cells(sweep, values[point]), **result,
+                    "attempts": str(outcome.attempts), "retry_reason": outcome.retry_reason},
+                   f"point {point} {result['object']}: {result['outcome']}")
     return retried
 
 

@@ -28,6 +28,7 @@ import math
 import statistics
 import sys
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -257,33 +258,43 @@ def read_complete_rows(path: Path, columns: tuple[str, ...], key_columns: tuple[
 
 def _run(scenario, todo, trials_path: Path, workers: int, factory, progress: bool, total: int, done: int) -> None:
     """Run the trials, appending each row to trials.csv as it finishes."""
+    with appending_rows(trials_path, TrialResult.columns(), scenario.name, progress, total, done) as append:
+        if workers == 1 or len(todo) <= 1:
+            for spec in todo:
+                row = run_one(scenario, spec, factory)
+                append(row, f"{row['object']}: {row['outcome']}")
+        else:
+            # planned here once (at load, usually), not again in every worker: IK is slow
+            plans = [plan_for(scenario, i) for i in range(len(scenario.objects))]
+            jobs = [(scenario, spec, factory, plans[spec.object_index]) for spec in todo]
+            with LocalExecutor(min(workers, len(todo))) as executor:
+                for outcome in map_with_retries(executor, run_one, jobs):
+                    row = trial_row(outcome, todo[outcome.index])
+                    append(row, f"{row['object']}: {row['outcome']}")
+
+
+@contextmanager
+def appending_rows(path: Path, columns: tuple[str, ...], name: str, progress: bool, total: int, done: int):
+    """Yield ``append(row, note)``, which appends one row to the results CSV at ``path`` and
+    flushes it (a killed batch keeps every finished row), and moves the progress bar on stderr
+    (``done`` of ``total`` already there) with ``note`` beside it."""
     from tqdm import tqdm
 
-    bar = tqdm(total=total, initial=done, unit="trial", file=sys.stderr, disable=not progress,
-               desc=scenario.name, dynamic_ncols=True)
-    columns = TrialResult.columns()
-    with open(trials_path, "a", encoding="utf-8", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=columns, lineterminator="\n")
+    bar = tqdm(total=total, initial=done, unit="trial", file=sys.stderr, disable=not progress, desc=name,
+               dynamic_ncols=True)
+    try:
+        with open(path, "a", encoding="utf-8", newline="") as stream:
+            writer = csv.DictWriter(stream, fieldnames=columns, lineterminator="\n")
 
-        def finished(row: dict) -> None:
-            writer.writerow(row)
-            stream.flush()
-            bar.update(1)
-            bar.set_postfix_str(f"{row['object']}: {row['outcome']}", refresh=False)
+            def append(row: dict, note: str) -> None:
+                writer.writerow(row)
+                stream.flush()
+                bar.update(1)
+                bar.set_postfix_str(note, refresh=False)
 
-        try:
-            if workers == 1 or len(todo) <= 1:
-                for spec in todo:
-                    finished(run_one(scenario, spec, factory))
-            else:
-                # planned here once (at load, usually), not again in every worker: IK is slow
-                plans = [plan_for(scenario, i) for i in range(len(scenario.objects))]
-                jobs = [(scenario, spec, factory, plans[spec.object_index]) for spec in todo]
-                with LocalExecutor(min(workers, len(todo))) as executor:
-                    for outcome in map_with_retries(executor, run_one, jobs):
-                        finished(trial_row(outcome, todo[outcome.index]))
-        finally:
-            bar.close()
+            yield append
+    finally:
+        bar.close()
 
 
 def run_one(scenario, spec: TrialSpec, factory: ObserverFactory | None, plan: ArmPlan | None = None) -> dict:
