@@ -20,7 +20,7 @@ from pathlib import Path
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location, SoftsimError
 from softsim.source import read_text
-from softsim.task.batch import run_batch
+from softsim.task.batch import csv_text, run_batch
 from softsim.task.trial import OUTCOMES
 
 COLUMNS = ("trial", "object", "seed", "outcome", "lift_height_cm", "place_error_cm")
@@ -48,11 +48,7 @@ def _reduced(row: dict[str, str]) -> dict[str, str]:
 def write_baseline(path: Path, rows: list[dict[str, str]]) -> Path:
     """Write the rows as the baseline CSV (atomically; makes the folder)."""
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    stream = io.StringIO()
-    writer = csv.DictWriter(stream, fieldnames=list(COLUMNS), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    return write_atomically(Path(path), stream.getvalue().encode())
+    return write_atomically(Path(path), csv_text(COLUMNS, rows).encode())
 
 
 def read_baseline(path: Path) -> list[dict[str, str]]:
