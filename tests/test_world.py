@@ -299,3 +299,31 @@ def test_a_flat_mesh_is_refused_before_vhacd(tmp_path):
         with pytest.raises(SoftsimError, match="encloses no volume"):
             resolve_object(sheet, mass_kg=0.1, cache_dir=tmp_path)
     assert not any(tmp_path.glob("*/summary.json")), "nothing cached"
+
+
+L_SHAPE_URDF = """<robot name="l_shape"><link name="base">
+  <inertial><origin xyz="0.01 0 0.01"/><mass value="0.1"/>
+    <inertia ixx="2e-5" iyy="3e-5" izz="2e-5" ixy="0" ixz="5e-6" iyz="0"/></inertial>
+  <collision><origin xyz="0.03 0 0.005"/><geometry><box size="0.06 0.03 0.01"/></geometry></collision>
+  <collision><origin xyz="0.005 0 0.025"/><geometry><box size="0.01 0.03 0.05"/></geometry></collision>
+  <collision><origin xyz="0.03 0 0.06"/><geometry><sphere radius="0.008"/></geometry></collision>
+</link></robot>"""
+
+
+def test_collision_hull_finds_the_lowest_point_where_the_aabb_of_a_tilted_compound_does_not(physics_client, tmp_path):
+    from softsim.world.objects import collision_hull
+
+    urdf = tmp_path / "l_shape.urdf"
+    urdf.write_text(L_SHAPE_URDF)
+    position, orientation = (0.1, -0.2, 0.5), p.getQuaternionFromEuler([0.4, -0.7, 0.3])
+    body = p.loadURDF(str(urdf), position, orientation, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                      physicsClientId=physics_client)
+    rotation = np.array(p.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) / 2.0
+    boxes = [((0.03, 0, 0.005), (0.06, 0.03, 0.01)), ((0.005, 0, 0.025), (0.01, 0.03, 0.05))]
+    exact = min(min(position[2] + (rotation @ (np.add(centre, corners * size).T))[2]) for centre, size in boxes)
+    exact = min(exact, position[2] + (rotation @ np.array([0.03, 0, 0.06]))[2] - 0.008)   # the sphere
+    hull = collision_hull(physics_client, body)
+    com_position, com_orientation = p.getBasePositionAndOrientation(body, physicsClientId=physics_client)
+    assert hull.lowest_z(com_position, com_orientation) == pytest.approx(exact, abs=1e-9)
+    assert p.getAABB(body, -1, physicsClientId=physics_client)[0][2] < exact - 0.002   # why the hull is needed

@@ -34,7 +34,7 @@ from softsim.physics.guard import Diverged
 from softsim.task.observer import TrialInfo
 from softsim.task.planner import ArmPlan, hold, plan_for
 from softsim.task.scenario import dump_scenario
-from softsim.world.objects import ObjectSpec, object_pose, resolve_object
+from softsim.world.objects import ObjectSpec, collision_hull, object_pose, resolve_object
 from softsim.world.scene import build_scene, stop_belt
 
 PHASES = ("wait", "approach", "pressurise", "lift", "transfer", "release", "retreat")
@@ -324,6 +324,7 @@ class _Checker:
         self.dt = scenario.robot.dt_s
         self.client = scene.client
         self.object_id = scene.object_id
+        self.hull = collision_hull(self.client, self.object_id)
         self.robot = scene.robot.body
         self.fingers = scene.robot.finger_links
         self.belt_z = scenario.world.conveyor.height_m
@@ -348,7 +349,8 @@ class _Checker:
             record.last_contact_step = step
         if step < self.lift_step or step >= self.release_step:
             return
-        height = p.getAABB(self.object_id, -1, physicsClientId=self.client)[0][2] - self.belt_z
+        position, orientation = p.getBasePositionAndOrientation(self.object_id, physicsClientId=self.client)
+        height = self.hull.lowest_z(position, orientation) - self.belt_z
         record.max_lift_m = max(record.max_lift_m, height)
         if record.lifted_step < 0 and height >= self.scenario.task.lift_clear_m:
             record.lifted_step = step

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+import numpy as np
 import pybullet as p
 import pybullet_data
 
@@ -190,6 +191,63 @@ def spawn(physics_client: int, spec: ObjectSpec, position: Sequence[float], yaw_
                      lateralFriction=spec.lateral_friction, spinningFriction=spec.spinning_friction,
                      rollingFriction=spec.rolling_friction, physicsClientId=physics_client)
     return body_id
+
+
+@dataclass(frozen=True)
+class CollisionHull:
+    """The base link's collision geometry as points and spheres whose convex hull it is, in
+    pybullet's base frame (the principal inertial frame, m): mesh and hull vertices, box corners,
+    capsule end spheres. Its lowest point is exact at any orientation, where pybullet's AABB of a
+    compound is the box of its children's boxes turned with the body (up to 11 mm low for a tilted
+    dwarf, 35 mm for an L-shaped part)."""
+
+    points: np.ndarray
+    """(N, 3) vertices."""
+    sphere_centres: np.ndarray
+    """(M, 3) centres of the spheres (and capsule ends)."""
+    sphere_radii: np.ndarray
+    """(M,) their radii."""
+
+    def lowest_z(self, position: Sequence[float], orientation_xyzw: Sequence[float]) -> float:
+        """World height (m) of the lowest point with the base frame at this pose."""
+        x, y, z, w = orientation_xyzw
+        # third row of the rotation matrix: the world z of each base-frame axis
+        up = np.array([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)])
+        lowest = np.inf
+        if len(self.points):
+            lowest = float(np.min(self.points @ up))
+        if len(self.sphere_radii):
+            lowest = min(lowest, float(np.min(self.sphere_centres @ up - self.sphere_radii)))
+        return position[2] + lowest
+
+
+def collision_hull(physics_client: int, body_id: int) -> CollisionHull:
+    """The base link's :class:`CollisionHull`, read from pybullet (meshes, boxes, spheres, capsules;
+    a true cylinder, which only ``createCollisionShape`` makes, by 64 points on each rim)."""
+    with silenced(STDOUT_FD):  # pybullet prints a line for every shape that is not a mesh
+        _, mesh_vertices = p.getMeshData(body_id, -1, physicsClientId=physics_client)
+    points = [np.asarray(mesh_vertices, dtype=float).reshape(-1, 3)]
+    centres, radii = [], []
+    for shape in p.getCollisionShapeData(body_id, -1, physicsClientId=physics_client):
+        kind, dimensions, position, orientation = shape[2], shape[3], shape[5], shape[6]
+        rotation = np.array(p.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        if kind == p.GEOM_BOX:
+            corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+            points.append(position + (corners * np.asarray(dimensions) / 2.0) @ rotation.T)
+        elif kind == p.GEOM_SPHERE:
+            centres.append(position)
+            radii.append(dimensions[0])
+        elif kind in (p.GEOM_CAPSULE, p.GEOM_CYLINDER):
+            length_m, radius_m = dimensions[0], dimensions[1]
+            ends = position + np.outer((-length_m / 2.0, length_m / 2.0), rotation[:, 2])
+            if kind == p.GEOM_CAPSULE:
+                centres += list(ends)
+                radii += [radius_m, radius_m]
+            else:
+                angles = np.linspace(0.0, 2.0 * np.pi, 64, endpoint=False)
+                rim = radius_m * (np.outer(np.cos(angles), rotation[:, 0]) + np.outer(np.sin(angles), rotation[:, 1]))
+                points += [ends[0] + rim, ends[1] + rim]
+    return CollisionHull(np.vstack(points), np.array(centres, dtype=float).reshape(-1, 3), np.array(radii, dtype=float))
 
 
 def object_pose(physics_client: int, body_id: int) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
