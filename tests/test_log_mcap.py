@@ -7,6 +7,8 @@ on_sample per sample period, on_event, on_end from a ``finally``).
 
 from __future__ import annotations
 
+import dataclasses
+
 import functools
 import json
 import os
@@ -33,7 +35,7 @@ from softsim.log.mcap_read import read_trial_log
 from softsim.physics.guard import Diverged
 from softsim.physics.soft_joints import build_table, link_indices_by_name
 from softsim.physics.solver import SoftJointSolver, SolverSettings
-from softsim.task.observer import SceneView, TrialInfo
+from softsim.task.observer import SceneView, TrialInfo, sample_steps
 from softsim.world.box import Box, BoxSpec
 from softsim.world.conveyor import Conveyor, ConveyorSpec
 from softsim.quiet_output import STDOUT_FD, silenced
@@ -157,10 +159,10 @@ def test_tf_holds_every_link_and_object_and_a_segment_pose(logged_trial):
     messages, _, _ = read_all(logger.path)
     robot_links = p.getNumJoints(scene.robot, physicsClientId=scene.client) + 1
     assert robot_links == scene.compiled.link_count
-    bodies = set(scene.object_ids) | set(scene.static_ids)
+    bodies = set(scene.world_bodies())
     for k in (0, 17, len(expected) - 1):  # the finger bends: each sample has its own pose
         transforms = {t.child_frame_id: t for t in messages["/tf"][k][2].transforms}
-        assert len(transforms) == robot_links + len(bodies)
+        assert len(transforms) == len(messages["/tf"][k][2].transforms) == robot_links + len(bodies)
         assert bodies <= set(transforms)
         assert all(transforms[name].parent_frame_id == "world" for name in bodies)
         # Compose the chain from the segment up to the world with pybullet's own transform maths.
@@ -233,8 +235,22 @@ def test_colour_scale_is_in_the_file_and_colours_the_segments(logged_trial):
             assert np.allclose(colour, scale.rgba(abs(expected[k]["elastic_torque"][dof])), atol=1e-6)
             seen.add((dof, colour))
     assert len(seen) > 3 * 5  # several colours per segment
-    assert entities["dwarf"].models and entities["dwarf"].models[0].url.startswith("file://")
+    assert entities["object/dwarf"].models and entities["object/dwarf"].models[0].url.startswith("file://")
     assert entities["box"].cubes and len(entities["box"].cubes) == 5
+
+
+def test_an_object_named_like_the_box_or_a_robot_link_keeps_its_own_frame(tmp_path):
+    scene = build_scene(tmp_path)
+    dwarf = scene.object_ids["dwarf"]
+    for name in ("box", "link6", "world"):
+        view = dataclasses.replace(scene, object_ids={name: dwarf})
+        logger = McapTrialLogger(tmp_path / f"{name}.mcap", sample_period_s=0.1)
+        drive(view, logger, steps=24)
+        messages, _, _ = read_all(logger.path)
+        children = [t.child_frame_id for t in messages["/tf"][0][2].transforms]
+        assert len(children) == len(set(children))          # no frame written twice
+        assert {"box", f"object/{name}"} <= set(children)    # the container is still there
+    p.disconnect(physicsClientId=scene.client)
 
 
 def test_contact_arrows_match_the_contact_points(logged_trial):
@@ -311,6 +327,17 @@ def test_hand_laid_messages_encode_as_foxglove_sdk_does():
     assert decode(fm.SceneEntity, got) == decode(fm.SceneEntity, fm.SceneEntity(arrows=arrows).encode())
     assert wire.Template(mcap_log._arrow_parts()).fill(values[1]) == fm.SceneEntity(arrows=arrows[1:]).encode()
     assert len(wire.varint(300)) == 2 and wire.varint(300) == bytes([0xAC, 0x02])
+
+
+def test_metadata_states_the_sample_period_the_trial_samples_at(tmp_path):
+    scene = build_scene(tmp_path)
+    for asked_s, stated_s in ((1.0 / 7.0, 34 * DT_S), (1e-3, DT_S), (0.0, DT_S)):
+        logger = McapTrialLogger(tmp_path / f"{asked_s}.mcap", sample_period_s=asked_s)
+        drive(scene, logger, steps=2)
+        _, metadata, _ = read_all(logger.path)
+        assert float(metadata["softsim"]["sample_period_s"]) == stated_s
+        assert sample_steps(asked_s, DT_S) * DT_S == stated_s   # the period the trial loop uses
+    p.disconnect(physicsClientId=scene.client)
 
 
 def test_metadata_and_outcome_event(logged_trial):

@@ -54,7 +54,7 @@ from softsim.log import protobuf_wire as wire
 from softsim.log.colour_scale import METADATA_NAME as COLOUR_SCALE_METADATA
 from softsim.log.colour_scale import ROTATIONAL_DOFS, ColourScale, full_pressure_torque_scale
 from softsim.physics.soft_joints import movable_joints
-from softsim.task.observer import SceneView, TrialInfo
+from softsim.task.observer import SceneView, TrialInfo, sample_steps
 
 DEFAULT_SAMPLE_PERIOD_S = 1.0 / 30.0
 DEFAULT_CHUNK_SIZE_BYTES = 128 * 1024
@@ -171,7 +171,7 @@ class McapTrialLogger:
             "scenario_name": info.scenario_name,
             "robot": scene.compiled.name,
             "robot_link_count": str(len(scene.link_names)),
-            "sample_period_s": repr(self.sample_period_s),
+            "sample_period_s": repr(sample_steps(self.sample_period_s, scene.solver.settings.dt_s) * scene.solver.settings.dt_s),
             "time": "log time is simulated time in ns from the trial's start",
         })
         table = scene.solver.table
@@ -232,7 +232,7 @@ class McapTrialLogger:
         self._segments = _segments(scene)
         segment_of_link = {link: row for row, link in enumerate(self._segments.links)}
         self._entities = _link_entities(client, scene.robot, robot_frame_of, segment_of_link, "robot/")
-        for name, body in {**scene.static_ids, **scene.object_ids}.items():
+        for name, body in scene.world_bodies().items():
             link_names = {-1: name}
             for j in range(p.getNumJoints(body, physicsClientId=client)):
                 link_names[j] = f"{name}/{p.getJointInfo(body, j, physicsClientId=client)[12].decode()}"

@@ -85,7 +85,7 @@ class LiveViewObserver:
         names = {j: name for name, j in copy_joints.items()}
         self._joints = [source_joints[names[j]] for j in self._copy_joints]
         self._copies = [(robot_frames, robot_copy)]
-        for name, body in {**scene.static_ids, **scene.object_ids}.items():
+        for name, body in scene.world_bodies().items():
             frames = bf.body_frames(scene.client, body, {-1: name})
             self._copies.append((frames, _visual_copy(scene.client, body, self.client)))
         p.addUserDebugText(f"trial {info.trial}: {info.object_name} (seed {info.seed})", [0, 0, 0.9],

@@ -1,10 +1,10 @@
 """What a running trial shows to whoever watches it: loggers, renderers, progress.
 
 The trial loop (``softsim.task.trial.run_trial``) owns the simulation; observers only read. It
-calls ``on_start`` once, ``on_sample`` every ``sample_period_s`` of simulated time (every step
-when 0), ``on_event`` at each task phase change and at the outcome, and ``on_end`` exactly once,
-also when the trial diverged, failed or was interrupted (it is called from a ``finally``), so an
-observer can always close its files cleanly.
+calls ``on_start`` once, ``on_sample`` every ``sample_period_s`` of simulated time rounded to
+whole steps (every step when 0; :func:`sample_steps`), ``on_event`` at each task phase change
+and at the outcome, and ``on_end`` exactly once, also when the trial diverged, failed or was
+interrupted (it is called from a ``finally``), so an observer can always close its files cleanly.
 
 Data flows one way: an observer never changes the simulation, so a trial's result is the same
 whether or not anybody watches it.
@@ -22,6 +22,16 @@ from typing import TYPE_CHECKING, Protocol
 if TYPE_CHECKING:
     from softsim.description.compiler import CompiledModel
     from softsim.physics.solver import SoftJointSolver
+
+
+def sample_steps(sample_period_s: float, dt_s: float) -> int:
+    """Physics steps between an observer's samples: its period rounded to whole steps, at least
+    one (0 s: every step). The trial samples at this; a log states the period it gives."""
+    return max(1, round(sample_period_s / dt_s)) if sample_period_s > 0 else 1
+
+
+OBJECT_FRAME_PREFIX = "object/"
+"""Prefix of an object's frame and entity names in logs and views."""
 
 
 @dataclass(frozen=True)
@@ -46,6 +56,12 @@ class SceneView:
     object_ids: dict[str, int]  # object name -> pybullet body id
     static_ids: dict[str, int]  # conveyor frame, belt, box, floor -> pybullet body id
     link_names: dict[int, str]  # robot link index -> link name (-1 is the base)
+
+    def world_bodies(self) -> dict[str, int]:
+        """Every body but the robot, by the frame name logs and views give it: static bodies by
+        their own names, objects as ``object/<name>`` (a user's object file may be named box.obj
+        or link6.obj; its frame must take neither the container's name nor a robot link's)."""
+        return {**self.static_ids, **{f"{OBJECT_FRAME_PREFIX}{name}": body for name, body in self.object_ids.items()}}
 
 
 class TrialObserver(Protocol):

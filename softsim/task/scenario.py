@@ -233,7 +233,9 @@ class LoggingConfig(StrictModel):
     """What to log (MCAP per trial, see softsim.log)."""
 
     mcap_trials: int | Literal["all"] = Field(3, description="Log the first N trials, or 'all'.")
-    sample_rate_hz: float = Field(30.0, gt=0)
+    sample_rate_hz: float = Field(30.0, gt=0, description=(
+        "Samples per simulated second, rounded to whole physics steps (at most one per step); "
+        "each log's metadata states the period it got."))
 
     @field_validator("mcap_trials")
     @classmethod

@@ -31,7 +31,7 @@ from softsim.control.arm import ArmController
 from softsim.control.pneumatic import PneumaticController
 from softsim.errors import SoftsimError
 from softsim.physics.guard import Diverged
-from softsim.task.observer import TrialInfo
+from softsim.task.observer import TrialInfo, sample_steps
 from softsim.task.planner import ArmPlan, hold, plan_for
 from softsim.task.scenario import dump_scenario
 from softsim.world.objects import ObjectSpec, collision_hull, object_pose, resolve_object
@@ -208,7 +208,7 @@ def run_trial(scenario, spec: TrialSpec, observers=(), plan: ArmPlan | None = No
         arm = ArmController(scene.client, scene.robot.body, scene.robot.arm_joints, scene.robot.effort_limits_n_m)
         pneumatic = PneumaticController(solver.channels, pressure, timeline.phase_step["pressurise"],
                                         round(scenario.task.pressure_ramp_s / dt), timeline.phase_step["release"])
-        sample_every = [max(1, round(o.sample_period_s / dt)) if o.sample_period_s > 0 else 1 for o in started]
+        sample_every = [sample_steps(o.sample_period_s, dt) for o in started]
         check_every = max(1, round(1.0 / (CHECK_RATE_HZ * dt)))
         events = {step: name for name, step in timeline.phase_step.items()}
         checker = _Checker(scene, scenario, timeline, record)
