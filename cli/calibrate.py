@@ -61,7 +61,7 @@ def calibrate(data: Path, model: str, criterion: str, output: Path, plot: Path |
     selection = f"--model {model}" + (f" --criterion {criterion}" if model == "best" else "")
     provenance = (
         f"softsim {__version__} calibrate {selection}; least squares on {result.n_points} points "
-        f"of {data.name} (sha256 {file_sha256(data)})"
+        f"at non-zero pressure of {data.name} (sha256 {file_sha256(data)})"
     )
     if calibration.data_notes:
         provenance += f"; data notes: {calibration.data_notes}"

@@ -205,4 +205,24 @@ def test_a_robot_past_pybullets_link_limit_is_a_clear_error(tmp_path):
     result = CliRunner().invoke(cli, ["run", str(scenario), "--out", str(tmp_path / "out")])
     assert result.exit_code == 2, result.output
     assert "156 links" in result.output and "at most 128" in result.output
+    assert "fifty.yaml:" in result.output and "robot.overrides.segments:" in result.output
     assert "Traceback" not in result.output and not (tmp_path / "out" / "trials.csv").exists()
+
+
+def test_a_description_with_too_many_links_is_refused_at_the_scenario_s_description(tmp_path):
+    """No override: the error names robot.description at its line, not an override nobody gave."""
+    from click.testing import CliRunner
+
+    from softsim.cli.main import cli
+
+    (tmp_path / "calibration").symlink_to(ROOT / "descriptions" / "calibration")
+    description = (ROOT / "descriptions" / "pneunet3.yaml").read_text()
+    assert "segments: 10" in description
+    (tmp_path / "fine.yaml").write_text(description.replace("segments: 10", "segments: 41"))
+    text = QUICK.read_text().replace("  description: ../descriptions/pneunet3.yaml", "  description: fine.yaml")
+    (tmp_path / "scenario.yaml").write_text(text)
+    result = CliRunner().invoke(cli, ["run", str(tmp_path / "scenario.yaml"), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2, result.output
+    line = next(i for i, row in enumerate(text.splitlines(), start=1) if "description: fine.yaml" in row)
+    assert f"scenario.yaml:{line}:" in result.output and "robot.description:" in result.output
+    assert "129 links" in result.output and "overrides" not in result.output

@@ -104,11 +104,9 @@ class CompiledModel:
 
     def summary(self) -> str:
         """One line: robot name and its counts."""
-        return (
-            f"{self.name}: {self.link_count} links, {self.joint_count} joints, "
-            f"{self.arm_joint_count} movable arm joints, {self.soft_joint_count} soft joints, "
-            f"{self.channel_count} channels"
-        )
+        counts = ((self.link_count, "link"), (self.joint_count, "joint"), (self.arm_joint_count, "movable arm joint"),
+                  (self.soft_joint_count, "soft joint"), (self.channel_count, "channel"))
+        return f"{self.name}: " + ", ".join(f"{n} {name}{'' if n == 1 else 's'}" for n, name in counts)
 
 
 URDF_SUFFIXES = (".xacro", ".urdf")

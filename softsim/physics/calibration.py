@@ -6,7 +6,9 @@ pairs: the polynomials by linear least squares on pressure scaled to [0, 1] (so 
 started from a grid search over p_0 (for fixed p_0 the best theta_max is linear). Parameter
 uncertainty is the usual Gauss-Newton covariance s^2 (J^T J)^-1 with s^2 = RSS / (n - k).
 Model selection uses the Gaussian-likelihood information criteria
-AIC = n ln(RSS/n) + 2k and BIC = n ln(RSS/n) + k ln n.
+AIC = n ln(RSS/n) + 2k and BIC = n ln(RSS/n) + k ln n. n counts the points at non-zero pressure
+only: every model is 0 at P = 0 whatever its parameters, so a zero-pressure row tells nothing
+about them and, counted, would lend an exact interpolation degrees of freedom it does not have.
 
 CSV files are UTF-8 (a byte-order mark, as Excel's "CSV UTF-8" writes, is dropped) with a header
 row naming ``pressure_pa`` or ``pressure_kpa`` and ``tip_angle_rad`` or ``tip_angle_deg``; other
@@ -49,12 +51,12 @@ class FitResult:
     residual_max_rad: float
     aic: float
     bic: float
-    n_points: int
+    n_points: int  # the points fitted: those at non-zero pressure
     pressure_range_pa: tuple[float, float]
 
     @property
     def degrees_of_freedom(self) -> int:
-        """Data points minus fitted parameters."""
+        """Points fitted (at non-zero pressure) minus fitted parameters."""
         return self.n_points - len(self.parameters)
 
     def bending_map(self) -> BendingMap:
@@ -262,14 +264,20 @@ def _check_data(pressure_pa, tip_angle_rad) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _supports(pressure: np.ndarray, model: str) -> str | None:
-    """Why the data cannot support ``model`` (None when it can)."""
+    """Why the data cannot support ``model`` (None when it can), counting only the points at
+    non-zero pressure: a zero-pressure row is 0 under every model, whatever its parameters."""
     k = parameter_count(model)
-    if pressure.size < k + 1:
+    nonzero = pressure[pressure > 0]
+    if nonzero.size < k + 1:
+        zero_rows = pressure.size - nonzero.size
+        unused = (f" ({zero_rows} row{'s' if zero_rows > 1 else ''} at zero pressure left out: "
+                  "every model is 0 there, whatever its parameters)" if zero_rows else "")
         return (
             f"{model} has {k} parameter{'s' if k > 1 else ''}: it needs at least {k + 1} data "
-            f"points (one more than parameters, to estimate uncertainty), got {pressure.size}"
+            f"points at non-zero pressure (one more than parameters, to estimate uncertainty), "
+            f"got {nonzero.size}{unused}"
         )
-    distinct = np.unique(pressure[pressure > 0]).size
+    distinct = np.unique(nonzero).size
     if distinct < k:
         return f"{model} needs at least {k} distinct non-zero pressures, got {distinct}"
     return None
@@ -278,8 +286,10 @@ def _supports(pressure: np.ndarray, model: str) -> str | None:
 def fit(pressure_pa, tip_angle_rad, model: str) -> FitResult:
     """Least-squares fit of one bending model (through the origin) to the data.
 
-    Raises SoftsimError (field ``model``) for an unknown model or one with too many parameters
-    for the data.
+    The fit and its statistics rest on the points at non-zero pressure (rows at P = 0 add the
+    same constant to every model's residual sum and no information); ``pressure_range_pa`` spans
+    all the data. Raises SoftsimError (field ``model``) for an unknown model or one with too many
+    parameters for the data.
     """
     pressure, angle = _check_data(pressure_pa, tip_angle_rad)
     if model not in MODELS:
@@ -289,6 +299,9 @@ def fit(pressure_pa, tip_angle_rad, model: str) -> FitResult:
     reason = _supports(pressure, model)
     if reason:
         raise SoftsimError(reason, field_path="model")
+    pressure_range_pa = (float(pressure.min()), float(pressure.max()))
+    fitted = pressure > 0
+    pressure, angle = pressure[fitted], angle[fitted]
     pressure_scale_pa = float(pressure.max())
     if model == "saturating":
         parameters, std = _fit_saturating(pressure, angle, pressure_scale_pa)
@@ -309,12 +322,13 @@ def fit(pressure_pa, tip_angle_rad, model: str) -> FitResult:
         aic=float(aic),
         bic=float(bic),
         n_points=int(pressure.size),
-        pressure_range_pa=(float(pressure.min()), float(pressure.max())),
+        pressure_range_pa=pressure_range_pa,
     )
 
 
 def fit_all(pressure_pa, tip_angle_rad) -> dict[str, FitResult]:
-    """Fit every model the data can support (more points than parameters), keyed by name."""
+    """Fit every model the data can support (more points at non-zero pressure than
+    parameters), keyed by name."""
     pressure, angle = _check_data(pressure_pa, tip_angle_rad)
     supported = [model for model in MODELS if _supports(pressure, model) is None]
     if not supported:
@@ -447,7 +461,7 @@ def summary_table(candidates: dict[str, FitResult], chosen: FitResult) -> str:
     ):
         lines.append(f"  p{i + 1} = {value:.6g} +- {std:.3g} {units[i]}  [{low:.6g}, {high:.6g}]")
     low_kpa, high_kpa = (p / 1e3 for p in chosen.pressure_range_pa)
-    lines.append(f"  {chosen.n_points} points, {low_kpa:g}..{high_kpa:g} kPa")
+    lines.append(f"  {chosen.n_points} points at non-zero pressure, {low_kpa:g}..{high_kpa:g} kPa")
     return "\n".join(lines)
 
 
