@@ -52,7 +52,8 @@ def calibrate(data: Path, model: str, criterion: str, output: Path, plot: Path |
     """Fit tip bending angle vs channel pressure from DATA.csv and write a calibration file.
 
     DATA.csv needs a header with pressure_pa (or pressure_kpa) and tip_angle_rad (or
-    tip_angle_deg). All models pass through the origin.
+    tip_angle_deg). All models pass through the origin, so rows at zero pressure are left out
+    of the fit and its statistics: they tell nothing about the parameters.
     """
     for path in (output, plot) if plot else (output,):
         check_output_path(path)

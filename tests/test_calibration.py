@@ -130,9 +130,28 @@ def test_information_criteria_follow_their_definitions():
 
 
 def test_fit_all_only_offers_models_the_data_supports():
+    # three points at non-zero pressure (the row at 0 does not count): up to two parameters
     pressures = np.array([0.0, 20e3, 40e3, 60e3])
     angles = saturating(pressures)
-    assert sorted(fit_all(pressures, angles)) == ["poly1", "poly2", "poly3", "saturating"]
+    assert sorted(fit_all(pressures, angles)) == ["poly1", "poly2", "saturating"]
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_rows_at_zero_pressure_change_nothing_but_the_pressure_range(model):
+    # Every model is 0 at P = 0 whatever its parameters, so such rows carry no information:
+    # the fit, its uncertainty, degrees of freedom and criteria are those of the other rows.
+    pressures = np.linspace(5e3, 60e3, 12)
+    angles = saturating(pressures) + np.random.default_rng(7).normal(0.0, 0.02, pressures.size)
+    plain = fit(pressures, angles, model)
+    padded = fit(np.append([0.0, 0.0, 0.0], pressures), np.append([0.0, 0.0, 0.0], angles), model)
+    assert padded.n_points == plain.n_points == 12
+    assert padded.degrees_of_freedom == plain.degrees_of_freedom == 12 - len(plain.parameters)
+    np.testing.assert_allclose(padded.parameters, plain.parameters, rtol=1e-9)
+    np.testing.assert_allclose(padded.parameter_std, plain.parameter_std, rtol=1e-9)
+    np.testing.assert_allclose(padded.confidence_interval(), plain.confidence_interval(), rtol=1e-9)
+    assert (padded.aic, padded.bic) == pytest.approx((plain.aic, plain.bic), rel=1e-9)
+    assert padded.residual_rms_rad == pytest.approx(plain.residual_rms_rad, rel=1e-9)
+    assert (padded.pressure_range_pa, plain.pressure_range_pa) == ((0.0, 60e3), (5e3, 60e3))
 
 
 @pytest.mark.parametrize(
@@ -140,7 +159,11 @@ def test_fit_all_only_offers_models_the_data_supports():
     [
         ([1e3], [0.1], "poly1", "at least 2 data points"),
         ([1e3, 2e3, 3e3], [0.1, 0.2, 0.3], "poly3", "needs at least 4 data points"),
-        ([0.0, 0.0, 0.0], [0.0, 0.1, 0.0], "poly1", "distinct non-zero pressures"),
+        # two points at non-zero pressure fix poly2 exactly: nothing left to say how well
+        ([0.0, 0.0, 0.0, 20e3, 40e3], [0.0, 0.0, 0.0, 1.0, 1.7], "poly2",
+         r"at least 3 data points at non-zero pressure .*got 2 \(3 rows at zero pressure left out"),
+        ([0.0, 0.0, 0.0], [0.0, 0.1, 0.0], "poly1", "at non-zero pressure .*got 0"),
+        ([1e3, 1e3, 1e3], [0.1, 0.11, 0.09], "poly2", "distinct non-zero pressures"),
         ([1e3, -2e3, 3e3], [0.1, 0.2, 0.3], "poly1", "pressure must be >= 0"),
         ([1e3, np.nan, 3e3], [0.1, 0.2, 0.3], "poly1", "finite"),
         ([1e3, 2e3, 3e3], [0.1, 0.2, 0.3], "poly9", "unknown model"),
@@ -250,7 +273,7 @@ def test_command_writes_calibration_plot_and_table(tmp_path):
         "provenance",
     ):
         assert key in document
-    assert document["n_points"] == 25
+    assert document["n_points"] == 24  # the row at 0 Pa is not fitted: every model is 0 there
     assert document["pressure_range_pa"] == [0.0, 60e3]
 
 
@@ -263,6 +286,22 @@ def test_command_honours_explicit_model(tmp_path):
 
 
 GOOD_ROWS = "0,0\n10000,0.5\n20000,1.0\n30000,1.4\n"
+# five points at non-zero pressure, which poly5 passes through exactly
+INTERPOLATED = "# made-up\npressure_kpa,tip_angle_deg\n0,0\n10,47.5\n20,78.4\n30,100.1\n40,114.0\n50,123.3\n"
+
+
+def test_best_leaves_out_a_model_that_only_interpolates_the_points(tmp_path):
+    data = write_csv(tmp_path, INTERPOLATED)
+    output = tmp_path / "cal.yaml"
+    result = run_calibrate(str(data), "--model", "best", "-o", str(output))
+    assert result.exit_code == 0, result.output
+    assert "poly5" not in result.stdout and "5 points at non-zero pressure" in result.stdout
+    from ruamel.yaml import YAML
+
+    document = YAML(typ="safe").load(output.read_text())
+    assert document["n_points"] == 5
+    assert all(std > 0 for std in document["parameter_std"])
+    assert all(low < high for low, high in document["parameter_ci95"])
 
 
 @pytest.mark.parametrize(
@@ -318,6 +357,13 @@ GOOD_ROWS = "0,0\n10000,0.5\n20000,1.0\n30000,1.4\n"
             "pressure_pa,tip_angle_rad\n" + GOOD_ROWS,
             "poly5",
             "data.csv: model: poly5 has 5 parameters: it needs at least 6 data points",
+        ),
+        (
+            INTERPOLATED,
+            "poly5",
+            "data.csv: model: poly5 has 5 parameters: it needs at least 6 data points at non-zero "
+            "pressure (one more than parameters, to estimate uncertainty), got 5 (1 row at zero "
+            "pressure left out",
         ),
     ],
 )

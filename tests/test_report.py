@@ -99,9 +99,6 @@ def test_bad_outcome_is_located(tmp_path):
     assert "trials.csv:2" in str(error.value)
 
 
-SUMMARY_HEADER = "object,trials,successes\n"
-
-
 @pytest.mark.parametrize("damage, where, message", [
     (lambda f: (f / "trials.csv").write_text(TRIALS_HEADER), "trials.csv", "no trial rows yet"),
     (lambda f: (f / "trials.csv").write_bytes(b"\x00\xff\xfegarbage\n"), "trials.csv", "not UTF-8 text"),
@@ -109,10 +106,6 @@ SUMMARY_HEADER = "object,trials,successes\n"
      "trials.csv:2", "cells do not match the header"),
     (lambda f: (f / "trials.csv").write_text("trial,object,seed,outcome,slip_m\n0,dwarf,0,success,abc\n"),
      "trials.csv:2", "slip_m: 'abc' is not a number"),
-    (lambda f: (f / "summary.csv").write_text(SUMMARY_HEADER + "dwarf,one,1\n"), "summary.csv:2",
-     "trials: 'one' is not a whole number"),
-    (lambda f: (f / "summary.csv").write_text(SUMMARY_HEADER + "dwarf,1,2\n"), "summary.csv:2",
-     "2 successes of 1 trials"),
     (lambda f: (f / "scenario.yaml").write_text("name: [\n"), "scenario.yaml:2", "malformed YAML"),
 ])
 def test_a_damaged_results_folder_is_refused_at_its_line_and_nothing_is_written(tmp_path, damage, where, message):
@@ -128,12 +121,19 @@ def test_a_damaged_results_folder_is_refused_at_its_line_and_nothing_is_written(
     assert sorted(p.name for p in results.iterdir()) == before
 
 
+def test_the_success_table_is_counted_from_trials_csv_whatever_summary_csv_says(tmp_path):
+    results = write_trials(tmp_path / "r", {"dwarf": ["success", "dropped"]})
+    (results / "summary.csv").write_text("object,trials,successes\ndwarf,1,1\n")   # edited by hand
+    text = build_report(results, bench_dir=tmp_path / "bench", snapshots=False).html.read_text()
+    assert "1 / 2" in text and "1 / 1" not in text
+
+
 def test_report_names_every_path_from_the_folder_it_was_made_in(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     results = write_trials(tmp_path / "r", {"dwarf": ["success"]})
     write_trials(results / "rigid", {"dwarf": ["dropped"]})
     text = build_report(results, bench_dir=tmp_path / "bench", snapshots=False).html.read_text()
-    assert "(from r/trials.csv; rigid baseline from r/rigid)" in text
+    assert "(counted from r/trials.csv; rigid baseline from r/rigid)" in text
     assert "columns in bench (run softsim bench)" in text
 
 

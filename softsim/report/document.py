@@ -15,7 +15,6 @@ written beside it, and ``report.md`` (on request) links to them.
 from __future__ import annotations
 
 import base64
-import dataclasses
 import html
 import io
 from dataclasses import dataclass, field
@@ -35,7 +34,7 @@ from softsim.report import figures
 from softsim.report.results import ResultsDir, bench_tables, find_baseline, read_results
 from softsim.report import sweep as sweep_report
 from softsim.report.snapshots import SnapshotObserver, gif_bytes
-from softsim.report.statistics import outcome_counts, success_table, success_table_from_summary
+from softsim.report.statistics import outcome_counts, success_table
 from softsim.source import load_model
 from softsim.task.trial import OUTCOMES
 
@@ -74,8 +73,6 @@ def build_report(results_dir: str | Path, baseline_dir: str | Path | None = None
     """
     results = read_results(results_dir)
     sweep = sweep_report.read_sweep_results(results.path)
-    if sweep is not None:  # a sweep's summary.csv has rows per point: count per object from trials.csv
-        results = dataclasses.replace(results, summary=None)
     baseline = find_baseline(results, baseline_dir)
     out = results.path
     images: dict[str, bytes] = {}  # file name -> content, written once every section is made
@@ -105,13 +102,12 @@ def build_report(results_dir: str | Path, baseline_dir: str | Path | None = None
 # --- sections ----------------------------------------------------------------------------------
 
 def _success_section(results: ResultsDir, baseline: ResultsDir | None, images: dict[str, bytes]) -> Section:
-    tables = {"soft": _success_rows(results)}
+    tables = {"soft": success_table(results.trials)}
     if baseline is not None:
-        tables["rigid"] = _success_rows(baseline)
-    source = "summary.csv" if results.summary is not None else "trials.csv"
+        tables["rigid"] = success_table(baseline.trials)
     section = Section("Success per object")
     section.text.append("Success rate over the trials of each object, with its 95 % Wilson score interval "
-                        f"(from {_shown(results.path / source)}"
+                        f"(counted from {_shown(results.path / 'trials.csv')}"
                         + (f"; rigid baseline from {_shown(baseline.path)}" if baseline else "; no rigid baseline run") + ").")
     header = ["object"]
     for gripper in tables:
@@ -131,13 +127,6 @@ def _success_section(results: ResultsDir, baseline: ResultsDir | None, images: d
     section.images.append(_save(figures.success_figure(tables), "report_success.png", images,
                                 "success rate per object"))
     return section
-
-
-def _success_rows(results: ResultsDir):
-    """The success table from summary.csv where there is one, else counted from trials.csv."""
-    if results.summary is not None:
-        return success_table_from_summary(results.summary)
-    return success_table(results.trials)
 
 
 def _outcome_section(results: ResultsDir, images: dict[str, bytes]) -> Section:

@@ -1,8 +1,8 @@
 """A results folder as ``softsim run`` leaves it, read for the report.
 
 Layout: ``trials.csv`` (one row per trial, column ``outcome`` in
-success|dropped|missed|misplaced|diverged|error), ``summary.csv``, the resolved scenario
-(``scenario.yaml``), and ``logs/*.mcap`` (one per logged trial). Bench results, when present,
+success|dropped|missed|misplaced|diverged|error), ``summary.csv`` (not read: the report counts
+from trials.csv, the rows summary.csv is made from), the resolved scenario (``scenario.yaml``), and ``logs/*.mcap`` (one per logged trial). Bench results, when present,
 are ``results/bench/*.csv``.
 """
 
@@ -27,7 +27,6 @@ class ResultsDir:
 
     path: Path
     trials: list[dict[str, str]]
-    summary: list[dict[str, str]] | None  # summary.csv rows, when it is there
     scenario_path: Path | None
     logs: tuple[Path, ...]
 
@@ -47,12 +46,8 @@ def read_results(path: str | Path) -> ResultsDir:
             raise SoftsimError(f"outcome {row['outcome']!r} is not one of {', '.join(OUTCOMES)}",
                                Location(trials_csv, line), field_path="outcome")
         _check_numbers(row, TRIAL_NUMBER_COLUMNS, Location(trials_csv, line))
-    summary_csv = path / "summary.csv"
-    summary = read_csv_rows(summary_csv, required=("object", "trials", "successes")) if summary_csv.is_file() else None
-    for line, row in enumerate(summary or (), start=2):
-        _check_counts(row, Location(summary_csv, line))
     scenario = path / SCENARIO_FILE
-    return ResultsDir(path, trials, summary, scenario if scenario.is_file() else None,
+    return ResultsDir(path, trials, scenario if scenario.is_file() else None,
                       tuple(sorted((path / "logs").glob("*.mcap"))))
 
 
@@ -88,18 +83,6 @@ def _check_numbers(row: dict[str, str], columns: tuple[str, ...], where: Locatio
             float(text or "nan")
         except ValueError:
             raise SoftsimError(f"{text!r} is not a number", where, field_path=column) from None
-
-
-def _check_counts(row: dict[str, str], where: Location) -> None:
-    """A summary.csv row's trial and success counts: whole numbers, successes <= trials."""
-    counts = {}
-    for column in ("trials", "successes"):
-        if not row[column].isdigit():
-            raise SoftsimError(f"{row[column]!r} is not a whole number of trials", where, field_path=column)
-        counts[column] = int(row[column])
-    if counts["successes"] > counts["trials"]:
-        raise SoftsimError(f"{counts['successes']} successes of {counts['trials']} trials", where,
-                           field_path="successes")
 
 
 def find_baseline(results: ResultsDir, baseline: str | Path | None) -> ResultsDir | None:

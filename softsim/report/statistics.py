@@ -40,13 +40,6 @@ def success_table(rows: list[dict[str, str]]) -> list[ObjectSuccess]:
     return table
 
 
-def success_table_from_summary(rows: list[dict[str, str]]) -> list[ObjectSuccess]:
-    """The same table from ``summary.csv`` rows (columns object, trials, successes), then ``all``."""
-    table = [ObjectSuccess(row["object"], int(row["trials"]), int(row["successes"])) for row in rows]
-    table.append(ObjectSuccess("all", sum(r.trials for r in table), sum(r.successes for r in table)))
-    return table
-
-
 def outcome_counts(rows: list[dict[str, str]]) -> dict[str, dict[str, int]]:
     """Counts of each outcome per object: {object: {outcome: n}} (every known outcome present)."""
     counts: dict[str, dict[str, int]] = {}
