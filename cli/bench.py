@@ -96,8 +96,12 @@ def deflection(description, finger, integrator, dt_s, substeps, segments, out_di
                tip_force_n, pressure_pa):
     """Static deflection of one finger under a tip load (or a pressure), gravity off.
 
-    Compared with the elastica (tip load, solved by shooting) or the circular arc of the
-    calibrated tip angle (pressure). Example:
+    Compared with the elastica (tip load, solved by shooting) or, for a pressure, the finger
+    bent through the calibrated tip angle as the channel's curvature profile spreads it (a
+    circular arc when uniform). DESCRIPTION is a YAML description: the stand is built from its
+    finger templates, so a .urdf or .urdf.xacro is refused; give its YAML twin
+    (descriptions/pneunet3.yaml for descriptions/pneunet3.urdf.xacro). A finger still moving
+    after the time limit is reported where it was then, with a warning on stderr. Example:
 
         softsim bench deflection descriptions/pneunet3.yaml --tip-force 0.506 --json
     """
@@ -111,6 +115,8 @@ def deflection(description, finger, integrator, dt_s, substeps, segments, out_di
         raise SoftsimError("must be a pressure >= 0 Pa", field_path="--pressure")
     if tip_force_n is not None and not math.isfinite(tip_force_n):
         raise SoftsimError("must be a finite force in N", field_path="--tip-force")
+    if substeps < 1:  # named as the option, where SolverSettings would say "substeps"
+        raise SoftsimError("must be >= 1", field_path="--substeps")
     model = _model(description, finger, segments)
     result = measure(model, _settings(integrator, dt_s, substeps), tip_force_n=tip_force_n or 0.0,
                      pressure_pa=pressure_pa or 0.0)
@@ -126,6 +132,10 @@ def deflection(description, finger, integrator, dt_s, substeps, segments, out_di
                                            "pressure_pa", "tip_x_m", "tip_y_m",
                                            "tip_error_percent_L", "settle_time_s", "wall_s"]),
           as_json)
+    if result.settle_time_s is None:
+        click.echo(f"warning: the finger did not come to rest within the {result.max_time_s:g} s "
+                   "time limit; the tip shown is where it was then, not its rest position",
+                   err=True)
 
 
 @bench.command()

@@ -97,6 +97,52 @@ def test_a_bench_that_cannot_measure_what_was_asked_says_why(tmp_path, arguments
     assert not (tmp_path / "out").exists()
 
 
+def undamped_description(folder: Path) -> str:
+    """pneunet3 with undamped fingers (which never come to rest) and its map inline."""
+    text = (ROOT / "descriptions" / "pneunet3.yaml").read_text()
+    text = text.replace("ratio: 0.1", "ratio: 0.0").replace(
+        "{file: calibration/pneunet_default.yaml}", "{model: poly1, parameters: [5.0e-5]}")
+    path = folder / "undamped.yaml"
+    path.write_text(text)
+    return str(path)
+
+
+def test_deflection_that_never_settles_warns_and_still_reports(tmp_path):
+    completed = subprocess.run(
+        [sys.executable, "-m", "softsim.cli.main", "bench", "deflection",
+         undamped_description(tmp_path), "--tip-force", "0.5", "--json",
+         "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, cwd=ROOT)
+    assert completed.returncode == 0, completed.stderr
+    record = json.loads(completed.stdout)
+    assert record["settle_time_s"] is None and record["max_time_s"] == 40.0
+    warnings = [line for line in completed.stderr.splitlines() if "warning" in line]
+    assert warnings == ["warning: the finger did not come to rest within the 40 s time limit; the "
+                        "tip shown is where it was then, not its rest position"]
+
+
+def test_deflection_that_settles_gives_no_warning(tmp_path):
+    result = CliRunner().invoke(cli, ["bench", "deflection", DESCRIPTION, "--tip-force", "0.5",
+                                      "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "warning" not in result.stderr
+
+
+def test_deflection_names_substeps_as_its_option(tmp_path):
+    result = CliRunner().invoke(cli, ["bench", "deflection", DESCRIPTION, "--tip-force", "1",
+                                      "--substeps", "0", "--out", str(tmp_path)])
+    assert result.exit_code == 2
+    assert result.stderr.strip() == "error: <command line>: --substeps: must be >= 1"
+
+
+def test_deflection_help_says_it_needs_the_yaml_description():
+    result = CliRunner().invoke(cli, ["bench", "deflection", "--help"])
+    assert result.exit_code == 0
+    text = " ".join(result.output.split())
+    assert "a .urdf or .urdf.xacro is refused; give its YAML twin" in text
+    assert "descriptions/pneunet3.yaml for descriptions/pneunet3.urdf.xacro" in text
+
+
 def test_json_output_has_no_nan():
     from softsim.cli.bench import _json_safe
 

@@ -37,7 +37,8 @@ class Deflection:
     tip_error_m: float
     shape_m: tuple[tuple[float, float], ...]  # root, joints, tip in the bending plane
     reference_shape_m: tuple[tuple[float, float], ...]
-    settle_time_s: float | None
+    settle_time_s: float | None  # None: still moving at max_time_s
+    max_time_s: float
     wall_s: float
     integrator: str
     dt_s: float
@@ -51,10 +52,12 @@ class Deflection:
 def deflection(model: FingerModel, settings: SolverSettings, tip_force_n: float = 0.0,
                pressure_pa: float = 0.0, max_time_s: float = 40.0,
                speed_tol_rad_s: float = 1e-5) -> Deflection:
-    """Load the finger by a tip force (N, +y) or bend it by pressure (Pa), and wait for rest.
+    """Load the finger by a tip force (N, +y) or bend it by pressure (Pa), and wait for rest
+    (at most ``max_time_s`` of simulated time; ``settle_time_s`` None if it never came to rest).
 
-    The reference is the elastica for a tip force and the circular arc of the calibrated tip
-    angle for a pressure (the two are not combined).
+    The reference is the elastica for a tip force and, for a pressure, the continuous finger
+    bent through the calibrated tip angle with each segment's share of it as the channel's
+    curvature profile gives it (a circular arc when uniform); the two are not combined.
     """
     length, ei = model.length_m, model.bending_stiffness_nm2
     alpha = tip_force_n * length**2 / ei
@@ -73,7 +76,10 @@ def deflection(model: FingerModel, settings: SolverSettings, tip_force_n: float 
         shape = rig.centreline_m()
         if pressure_pa > 0:
             target = float(rig.solver.channels.tip_angles_rad()[0])
-            curve = references.uniform_bending_arc(length, target)
+            table = rig.solver.table
+            # the shares of the tip angle the compiler gave the segments' bend DOFs, root first
+            profile = table.bend_share[[i for i, dof in enumerate(table.dofs) if dof == "bend"]]
+            curve = references.bending_curve(length, target, profile)
             ref_angle = target
         else:
             curve = references.elastica_tip_load_physical(length, ei, tip_force_n)
@@ -86,8 +92,8 @@ def deflection(model: FingerModel, settings: SolverSettings, tip_force_n: float 
         tip_error_m=float(math.hypot(tip[0] - ref_tip[0], tip[1] - ref_tip[1])),
         shape_m=tuple((float(x), float(y)) for x, y in shape),
         reference_shape_m=tuple((float(x), float(y)) for x, y in zip(curve.x_m, curve.y_m)),
-        settle_time_s=settle, wall_s=wall, integrator=settings.integrator, dt_s=settings.dt_s,
-        substeps=settings.substeps, segments=model.spec.segments,
+        settle_time_s=settle, max_time_s=max_time_s, wall_s=wall, integrator=settings.integrator,
+        dt_s=settings.dt_s, substeps=settings.substeps, segments=model.spec.segments,
     )
 
 

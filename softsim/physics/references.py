@@ -5,7 +5,8 @@ run). Benches and ``tests/validation/`` compare softsim's soft-joint chain with 
 
 - ``elastica_tip_load``: large-deflection cantilever under a fixed-direction tip force (the
   elastica), solved by shooting; ``elastica_tip_load_physical`` scales it to a finger.
-- ``uniform_bending_arc``: a finger bent uniformly (what pneumatic actuation does) is a circular
+- ``bending_curve``: a finger bent by pressure, its rest curvature spread over its segments by
+  the channel's curvature profile; ``uniform_bending_arc``, the uniform profile, is a circular
   arc.
 - ``cantilever_frequency_hz``: Euler-Bernoulli clamped-free bending frequencies.
 - ``damped_oscillator``, ``logarithmic_decrement``, ``damping_ratio_from_decrement``: the free
@@ -181,22 +182,57 @@ def elastica_tip_load_physical(
 
 
 def uniform_bending_arc(length_m: float, tip_angle_rad: float, n_points: int = 101) -> PlanarCurve:
-    """A beam of length L bent uniformly through ``tip_angle_rad``: a circular arc.
+    """A beam of length L bent uniformly through ``tip_angle_rad``: a circular arc, the constant
+    curvature profile of ``bending_curve``."""
+    return bending_curve(length_m, tip_angle_rad, (1.0,), n_points)
 
-    Tip at x = L sin(phi)/phi, y = L (1 - cos(phi))/phi, written with sinc so that phi -> 0 gives
-    the straight beam without a special case. Clamped at the origin along +x, bending towards +y
-    for positive angles.
+
+def bending_curve(length_m: float, tip_angle_rad: float, curvature_profile=(1.0,),
+                  n_points: int = 101) -> PlanarCurve:
+    """A beam of length L bent through ``tip_angle_rad`` in all, its curvature constant on each
+    of N equal pieces and in proportion to ``curvature_profile`` (N weights >= 0, as a
+    description's channel gives them; one weight: a circular arc).
+
+    Piece i bends uniformly through phi_i = tip angle w_i / sum(w), so theta(s) is piecewise
+    linear and each piece is a circular arc; x = integral of cos theta, y = integral of sin theta,
+    exactly, arc by arc. Clamped at the origin along +x, bending towards +y for positive angles.
     """
     if length_m <= 0:
         raise ValueError(f"length_m must be > 0, got {length_m}")
     if n_points < 2:
         raise ValueError(f"n_points must be >= 2, got {n_points}")
+    weights = np.asarray(curvature_profile, dtype=float)
+    if weights.ndim != 1 or weights.size < 1 or np.any(weights < 0) or not weights.sum() > 0:
+        raise ValueError(
+            f"curvature_profile must be weights >= 0, not all 0, got {curvature_profile}")
+    piece_m = length_m / weights.size
+    piece_bend_rad = tip_angle_rad * weights / weights.sum()
+    start_angle_rad = np.concatenate([[0.0], np.cumsum(piece_bend_rad)[:-1]])
+    chords = _rotated(_arc_offset(piece_m, piece_bend_rad), start_angle_rad)
+    start_xy = np.concatenate([[[0.0, 0.0]], np.cumsum(chords, axis=0)[:-1]])
     s = np.linspace(0.0, length_m, n_points)
-    theta = tip_angle_rad * s / length_m
+    piece = np.minimum((s / piece_m).astype(int), weights.size - 1)
+    along_m = s - piece * piece_m
+    bend = piece_bend_rad[piece] * along_m / piece_m
+    xy = start_xy[piece] + _rotated(_arc_offset(along_m, bend), start_angle_rad[piece])
+    return PlanarCurve(s, xy[:, 0], xy[:, 1], start_angle_rad[piece] + bend)
+
+
+def _arc_offset(length_m, bend_rad) -> np.ndarray:
+    """End point (x, y) of a circular arc of ``length_m`` from the origin along +x, bent through
+    ``bend_rad`` towards +y: L (sin t / t, (1 - cos t) / t), with sinc so that t -> 0 needs no
+    special case. Broadcasts; returns shape (..., 2)."""
     # sin(t)/t = sinc(t/pi); (1 - cos t)/t = sin(t/2) sinc(t/(2 pi)).
-    x = s * np.sinc(theta / np.pi)
-    y = s * np.sin(theta / 2.0) * np.sinc(theta / (2.0 * np.pi))
-    return PlanarCurve(s, x, y, theta)
+    x = length_m * np.sinc(bend_rad / np.pi)
+    y = length_m * np.sin(bend_rad / 2.0) * np.sinc(bend_rad / (2.0 * np.pi))
+    return np.stack(np.broadcast_arrays(x, y), axis=-1)
+
+
+def _rotated(xy: np.ndarray, angle_rad) -> np.ndarray:
+    """Vectors (..., 2) rotated by ``angle_rad`` (broadcast) about the origin."""
+    cos, sin = np.cos(angle_rad), np.sin(angle_rad)
+    x, y = xy[..., 0], xy[..., 1]
+    return np.stack([cos * x - sin * y, sin * x + cos * y], axis=-1)
 
 
 def clamped_free_eigenvalue(mode: int) -> float:

@@ -5,8 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from scipy.integrate import quad
+from scipy.special import fresnel
+
 from softsim.physics.references import (
     CHAIN_PLACEMENTS,
+    bending_curve,
     chain_geometry,
     chain_modes,
     chain_statics_tip,
@@ -107,6 +111,63 @@ def test_arc_straight_limit_has_no_singularity():
     np.testing.assert_allclose(straight.y_m, 0.0)
     tiny = uniform_bending_arc(0.1, 1e-9)
     assert tiny.tip_y_m == pytest.approx(0.1 * 1e-9 / 2, rel=1e-6)
+
+
+# --- bending by a curvature profile ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("pieces", [1, 2, 7, 40])
+def test_a_constant_profile_is_the_circular_arc(pieces):
+    arc = uniform_bending_arc(0.09, 2.3)
+    curve = bending_curve(0.09, 2.3, (0.7,) * pieces)
+    for a, b in ((curve.x_m, arc.x_m), (curve.y_m, arc.y_m), (curve.theta_rad, arc.theta_rad)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-14)
+
+
+def test_a_profile_integrates_the_piecewise_linear_tangent_angle_exactly():
+    # theta(s) rises linearly over each piece by its share of the tip angle; x and y are the
+    # integrals of its cosine and sine, here by quadrature with the corners as break points.
+    length_m, tip_angle_rad = 0.09, 2.6
+    profile = np.array([1.2, 1.2, 1.1, 1.0, 1.0, 0.9, 0.8, 0.8])
+    corners_m = np.linspace(0.0, length_m, profile.size + 1)
+    corner_angles = tip_angle_rad * np.append(0.0, np.cumsum(profile)) / profile.sum()
+
+    def theta(s):
+        return np.interp(s, corners_m, corner_angles)
+
+    curve = bending_curve(length_m, tip_angle_rad, profile, n_points=37)
+    np.testing.assert_allclose(curve.theta_rad, theta(curve.s_m), rtol=0, atol=1e-14)
+    assert curve.tip_angle_rad == pytest.approx(tip_angle_rad, abs=1e-15)
+    for s, x, y in zip(curve.s_m, curve.x_m, curve.y_m):
+        breaks = corners_m[(corners_m > 0) & (corners_m < s)]
+        expected_x = quad(lambda u: np.cos(theta(u)), 0.0, s, points=breaks, epsabs=1e-14)[0]
+        expected_y = quad(lambda u: np.sin(theta(u)), 0.0, s, points=breaks, epsabs=1e-14)[0]
+        assert (x, y) == pytest.approx((expected_x, expected_y), abs=1e-13)
+    scaled = bending_curve(length_m, tip_angle_rad, 3.0 * profile, n_points=37)
+    np.testing.assert_allclose(scaled.x_m, curve.x_m, atol=1e-16)
+
+
+@pytest.mark.parametrize("pieces", [50, 400])
+def test_a_linear_profile_tends_to_the_fresnel_curve(pieces):
+    # Curvature growing linearly from the root: theta = phi (s/L)^2, x + i y = integral of
+    # exp(i a s^2) with a = phi / L^2, i.e. sqrt(pi / 2a) (C + i S)(L sqrt(2a / pi)). Weights
+    # i + 1/2 put theta exactly on that parabola at every corner; between corners the linear
+    # interpolant is within phi / (4 N^2) of it, so the tip is within L phi / (4 N^2).
+    length_m, tip_angle_rad = 0.1, 2.0
+    curve = bending_curve(length_m, tip_angle_rad, np.arange(pieces) + 0.5, n_points=pieces + 1)
+    np.testing.assert_allclose(curve.theta_rad, tip_angle_rad * (curve.s_m / length_m) ** 2,
+                               rtol=0, atol=1e-14)
+    a = tip_angle_rad / length_m**2
+    fresnel_s, fresnel_c = fresnel(length_m * np.sqrt(2 * a / np.pi))
+    scale = np.sqrt(np.pi / (2 * a))
+    error = np.hypot(curve.tip_x_m - scale * fresnel_c, curve.tip_y_m - scale * fresnel_s)
+    assert error < length_m * tip_angle_rad / (4 * pieces**2)
+
+
+@pytest.mark.parametrize("profile", [(), (1.0, -0.5), (0.0, 0.0)])
+def test_a_profile_without_positive_weight_is_refused(profile):
+    with pytest.raises(ValueError, match="curvature_profile"):
+        bending_curve(0.1, 1.0, profile)
 
 
 # --- beam frequencies -----------------------------------------------------------------------

@@ -64,6 +64,17 @@ def test_free_finger_settles_at_the_calibrated_angle(finger, pressure_pa):
     assert result.tip_error_m < 0.01 * finger.length_m
 
 
+@pytest.mark.parametrize("pressure_pa", [20e3, 40e3, 60e3])
+def test_free_finger_with_a_curvature_profile_settles_on_the_profiles_shape(pressure_pa):
+    # four_finger_xarm6's finger 1 is on pair_b, whose profile bends the root segments 1.5x the
+    # tip's: against the uniform arc its tip was 8.6 % of L off at 40 kPa
+    model = finger_model(DESCRIPTION.with_name("four_finger_xarm6.yaml"), 1)
+    result = deflection(model, DEFAULT, pressure_pa=pressure_pa)
+    assert result.settle_time_s is not None
+    assert abs(math.degrees(result.tip_angle_rad - result.reference_tip_angle_rad)) < 0.5
+    assert result.tip_error_m < 0.01 * model.length_m
+
+
 def test_pressure_is_limited_to_the_channel_maximum(finger):
     with FingerRig(finger) as rig:
         channels = rig.solver.channels
