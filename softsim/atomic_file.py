@@ -22,6 +22,20 @@ def check_output_path(path: str | Path) -> Path:
     return path
 
 
+def make_output_folder(path: str | Path) -> Path:
+    """Make the output folder (and its parents), or raise a SoftsimError saying why it cannot be
+    made (a file standing where a folder would be, no permission)."""
+    path = Path(path)
+    existing = next((folder for folder in (path, *path.parents) if folder.exists()), None)
+    if existing is not None and not existing.is_dir():
+        raise SoftsimError(f"cannot make the output folder: {existing} is a file", Location(path), "--out")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise SoftsimError(f"cannot make the output folder: {error.strerror}", Location(path), "--out") from None
+    return path
+
+
 def write_atomically(path: str | Path, content: bytes) -> Path:
     """Replace ``path`` with ``content`` via a temporary file in its folder and a rename (the
     folder made first if missing)."""

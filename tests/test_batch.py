@@ -185,15 +185,15 @@ def test_default_scenario_full_batch(tmp_path):
 def _results_folder(folder: Path, scenario, trials: int, row_object: str | None = None) -> Path:
     """A folder as ``softsim run --trials N`` leaves it after one finished trial (its row made
     up, nothing simulated); ``row_object`` puts another object in the row."""
-    from softsim.task.batch import csv_text
-    from softsim.task.scenario import dump_scenario, with_overrides
+    from softsim.task.batch import csv_text, scenario_record
+    from softsim.task.scenario import with_overrides
     from softsim.task.trial import TrialResult
 
     spec = expand_trials(scenario, trials=trials)[0]
     row = {name: "" for name in TrialResult.columns()}
     row.update(trial="0", object=row_object or spec.object_name, seed=str(spec.seed), outcome="success")
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "scenario.yaml").write_text(dump_scenario(with_overrides(scenario, trials), relative_to=folder.resolve()))
+    (folder / "scenario.yaml").write_text(scenario_record(with_overrides(scenario, trials), folder))
     (folder / "trials.csv").write_text(csv_text(TrialResult.columns(), [row]))
     return folder
 
@@ -235,3 +235,25 @@ def test_run_refuses_a_sweep_folder_plainly(quick, tmp_path):
         assert str(raised.value) == (f"{tmp_path / 'sweep.yaml'}: --out: this folder holds a sweep's results, "
                                      "not a run's: use another --out")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.yaml", "trials.csv"]
+
+
+def test_resume_refuses_rows_made_from_a_description_edited_since(quick, tmp_path):
+    """The record names the description by path; its contents (and softsim's code) are in the
+    record's fingerprint line, so rows of the old contents are not mixed with new ones."""
+    from softsim.world.scene import compile_robot
+
+    (tmp_path / "calibration").symlink_to(ROOT / "descriptions" / "calibration")
+    description = tmp_path / "gripper.yaml"
+    description.write_text((ROOT / "descriptions" / "pneunet3.yaml").read_text())
+    robot = quick.robot.model_copy(update={"description": str(description)})
+    scenario = quick.model_copy(update={"robot": robot, "objects": quick.objects[:1]})
+    out = tmp_path / "out"
+    run_batch(scenario, out, workers=1, trials=1, progress=False)
+    assert (out / "scenario.yaml").read_text().startswith("# inputs sha256 ")
+    run_batch(scenario, out, workers=1, trials=1, resume=True, progress=False)  # the same inputs: kept
+    description.write_text(description.read_text().replace("segments: 10", "segments: 4"))
+    compile_robot.cache_clear()  # a resume is a new process: nothing compiled is remembered
+    before = _files(out)
+    with pytest.raises(SoftsimError, match="made from other inputs behind the same paths"):
+        run_batch(scenario, out, workers=1, trials=1, resume=True, progress=False)
+    assert _files(out) == before

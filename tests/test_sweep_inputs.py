@@ -12,7 +12,7 @@ from click.testing import CliRunner
 from softsim.cli.main import cli
 from softsim.errors import SoftsimError
 from softsim.sweep.executors import LocalExecutor
-from softsim.sweep.runner import dump_sweep, run_sweep, trial_columns, value_text
+from softsim.sweep.runner import run_sweep, sweep_record, trial_columns, value_text
 from softsim.sweep.spec import load_sweep
 from softsim.task.batch import csv_text, expand_trials
 
@@ -136,7 +136,7 @@ def _sweep_folder(sweep, out: Path, row_object: str = "dwarf") -> Path:
     row.update(point="0", trial="0", object=row_object, seed=str(spec.seed), outcome="success", attempts="1")
     row.update(zip(sweep.columns, map(value_text, sweep.points[0].values)))
     out.mkdir()
-    (out / "sweep.yaml").write_text(dump_sweep(sweep))
+    (out / "sweep.yaml").write_text(sweep_record(sweep))
     (out / "trials.csv").write_text(csv_text(trial_columns(sweep), [row]))
     return out
 

@@ -33,7 +33,7 @@ from typing import Any
 
 from ruamel.yaml import YAML
 
-from softsim.atomic_file import write_atomically
+from softsim.atomic_file import make_output_folder, write_atomically
 from softsim.errors import Location, SoftsimError
 from softsim.sweep import ALL_OBJECTS
 from softsim.sweep.plots import write_plots
@@ -56,6 +56,7 @@ from softsim.task.batch import (
     trial_cells,
     trial_row,
 )
+from softsim.task.fingerprint import fingerprint_line
 from softsim.task.scenario import ObjectConfig, dump_scenario
 from softsim.task.trial import TrialResult, TrialSpec
 from softsim.task.workers import MAX_ATTEMPTS, map_with_retries
@@ -100,7 +101,7 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, executor, resume: bool = False,
     ``executor`` is a :mod:`softsim.sweep.executors` executor, already entered.
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_output_folder(out_dir)
     keys = [(task.point, spec) for task in sweep.tasks for spec in expand_trials(task.scenario)]
     done = _prepare_output(sweep, out_dir, resume, keys)
     todo = [(p, s) for p, s in keys if (p, s.trial) not in done]
@@ -139,8 +140,13 @@ def _prepare_output(sweep: Sweep, out_dir: Path, resume: bool, keys: list[tuple[
     """Write sweep.yaml and a clean trials.csv; return the rows kept from an earlier run."""
     values = {point.point: _value_cells(sweep, point.values) for point in sweep.points}
     expected = {(p, s.trial): {**values[p], **trial_cells(s)} for p, s in keys}
-    return prepare_output(out_dir, SWEEP_YAML, dump_sweep(sweep), trial_columns(sweep), ("point", "trial"),
+    return prepare_output(out_dir, SWEEP_YAML, sweep_record(sweep), trial_columns(sweep), ("point", "trial"),
                           expected, resume)
+
+
+def sweep_record(sweep: Sweep) -> str:
+    """The text of the folder's sweep.yaml: the fingerprint of the points' files and code, then the sweep."""
+    return fingerprint_line(task.scenario for task in sweep.tasks) + dump_sweep(sweep)
 
 
 def _value_cells(sweep: Sweep, values: tuple[Any, ...]) -> dict[str, str]:

@@ -34,9 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
-from softsim.atomic_file import write_atomically
+from softsim.atomic_file import make_output_folder, write_atomically
 from softsim.errors import Location, SoftsimError
 from softsim.source import read_text
+from softsim.task.fingerprint import PREFIX as FINGERPRINT_PREFIX
+from softsim.task.fingerprint import fingerprint_line
 from softsim.task.observer import TrialInfo
 from softsim.task.planner import ArmPlan, plan_for
 from softsim.task.scenario import Scenario, dump_scenario, with_overrides
@@ -141,7 +143,7 @@ def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume:
     scenario = with_overrides(scenario, trials, seed)
     specs = expand_trials(scenario)
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_output_folder(out_dir)
     done = _prepare_output(scenario, out_dir, resume, specs)
     todo = [s for s in specs if s.trial not in done]
     _run(scenario, todo, out_dir / TRIALS_CSV, workers, observer_factory, progress, len(specs), len(done))
@@ -158,8 +160,14 @@ def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume:
 
 def _prepare_output(scenario: Scenario, out_dir: Path, resume: bool, specs: list[TrialSpec]) -> dict[int, dict]:
     """Write scenario.yaml and a clean trials.csv; return the rows kept from an earlier run."""
-    return prepare_output(out_dir, SCENARIO_YAML, dump_scenario(scenario, relative_to=out_dir.resolve()),
-                          TrialResult.columns(), ("trial",), {s.trial: trial_cells(s) for s in specs}, resume)
+    return prepare_output(out_dir, SCENARIO_YAML, scenario_record(scenario, out_dir), TrialResult.columns(),
+                          ("trial",), {s.trial: trial_cells(s) for s in specs}, resume)
+
+
+def scenario_record(scenario: Scenario, out_dir: Path) -> str:
+    """The text of the folder's scenario.yaml: the fingerprint of the files and code behind the
+    scenario, then the scenario with its files named relative to the folder."""
+    return fingerprint_line([scenario]) + dump_scenario(scenario, relative_to=out_dir.resolve())
 
 
 def trial_cells(spec: TrialSpec) -> dict[str, str]:
@@ -187,15 +195,29 @@ def prepare_output(out_dir: Path, record: str, record_text: str, columns: tuple[
         raise SoftsimError(f"{record} is missing, so nothing says which input the rows of trials.csv came from: "
                            "resume only a folder as it was written, or use another --out",
                            Location(record_path), "--resume")
-    if rows and read_text(record_path) != record_text:
-        raise SoftsimError(f"this folder holds a different {record_path.stem} (or trial count or seed); "
-                           "resume with the same ones", Location(record_path), "--resume")
+    if rows:
+        _check_same_record(read_text(record_path), record_text, record_path)
     done = {key: row for key, row in rows.items() if key in expected}
     for key, row in done.items():
         _check_kept_row(key, row, expected[key], key_columns, trials_path)
     write_atomically(record_path, record_text.encode())
     write_atomically(trials_path, csv_text(columns, [done[k] for k in sorted(done)]).encode())
     return done
+
+
+def _check_same_record(kept: str, record_text: str, record_path: Path) -> None:
+    """Raise unless the folder's record is this input's: the same scenario text (trial count and
+    seed included) and the same fingerprint of the files and code behind it (its first line)."""
+    if kept == record_text:
+        return
+    kept_first, _, kept_rest = kept.partition("\n")
+    first, _, rest = record_text.partition("\n")
+    if kept_rest == rest and kept_first.startswith(FINGERPRINT_PREFIX) and first.startswith(FINGERPRINT_PREFIX):
+        raise SoftsimError("the rows were made from other inputs behind the same paths: the description, its "
+                           "calibration, an object's files or softsim itself changed since; run again into "
+                           "another --out", Location(record_path), "--resume")
+    raise SoftsimError(f"this folder holds a different {record_path.stem} (or trial count or seed); "
+                       "resume with the same ones", Location(record_path), "--resume")
 
 
 def _refuse_other_kind(out_dir: Path, record: str) -> None:
@@ -232,8 +254,8 @@ def complete_lines(text: str) -> str:
 def read_complete_rows(path: Path, columns: tuple[str, ...], key_columns: tuple[str, ...]) -> dict:
     """Complete rows of a results CSV keyed by ``key_columns`` (ints; a single key is not a tuple).
 
-    A torn last line (a kill mid-write) and rows with a missing field or no known outcome are
-    dropped: those trials are simply run again on resume.
+    A torn last line (a kill mid-write) and rows with a missing field, no known outcome or a key
+    that is not a whole number are dropped: those trials are simply run again on resume.
     """
     rows: dict = {}
     if not path.is_file():
@@ -249,7 +271,7 @@ def read_complete_rows(path: Path, columns: tuple[str, ...], key_columns: tuple[
             "another version? Resume it with that version, or run it again into a new --out",
             Location(path), "--resume")
     for row in reader:
-        if None in row.values() or row.get("outcome") not in OUTCOMES:
+        if None in row.values() or row.get("outcome") not in OUTCOMES or not all(row[k].isdigit() for k in key_columns):
             continue
         key = tuple(int(row[k]) for k in key_columns)
         rows[key[0] if len(key) == 1 else key] = {c: row[c] for c in columns}
@@ -289,8 +311,8 @@ def appending_rows(path: Path, columns: tuple[str, ...], name: str, progress: bo
             def append(row: dict, note: str) -> None:
                 writer.writerow(row)
                 stream.flush()
-                bar.update(1)
                 bar.set_postfix_str(note, refresh=False)
+                bar.update(1)
 
             yield append
     finally:
