@@ -11,6 +11,7 @@ where ``softsim run`` needs 0.6 s of it.
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
 
 import click
@@ -60,6 +61,10 @@ class SoftsimGroup(click.Group):
             click.echo(f"error: the simulation {diverged}; a smaller --dt, more --substeps or "
                        "another --integrator may hold it", err=True)
             sys.exit(2)
+        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (main): a batch's finished rows are on disk
+            click.echo("\ninterrupted: a batch keeps every finished trial in its trials.csv, and the same "
+                       "command with --resume completes it", err=True)
+            sys.exit(130)
 
 
 @click.group(cls=SoftsimGroup)
@@ -73,8 +78,14 @@ def cli() -> None:
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point. SIGTERM (a scheduler, ``timeout``, ``kill``) ends a command as
+    Ctrl-C does, so its worker processes are stopped too, not left running."""
+    signal.signal(signal.SIGTERM, _interrupt)
     cli(prog_name="softsim")
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

@@ -257,3 +257,44 @@ def test_resume_refuses_rows_made_from_a_description_edited_since(quick, tmp_pat
     with pytest.raises(SoftsimError, match="made from other inputs behind the same paths"):
         run_batch(scenario, out, workers=1, trials=1, resume=True, progress=False)
     assert _files(out) == before
+
+
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
+def test_an_interrupted_two_worker_batch_stops_its_workers_and_says_how_to_resume(tmp_path, how):
+    """Ctrl-C reaches the whole process group, SIGTERM (a scheduler, timeout) only the parent:
+    either way the workers stop with it, nobody prints a traceback, and the exit code is 130."""
+    command = [sys.executable, "-c", "from softsim.cli.main import main; main()", "run", str(QUICK),
+               "--trials", "2", "--workers", "2", "--out", str(tmp_path / "out"), "--no-log", "--no-progress"]
+    process = subprocess.Popen(command, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    trials = tmp_path / "out" / "trials.csv"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and not (trials.is_file() and len(trials.read_text().splitlines()) >= 2):
+        time.sleep(0.1)
+    workers = _children(process.pid)
+    assert workers, "no worker processes to stop"
+    if how == "ctrl-c":
+        os.killpg(process.pid, signal.SIGINT)
+    else:
+        os.kill(process.pid, signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr and "--resume completes it" in stderr
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(Path(f"/proc/{pid}").exists() for pid in workers):
+        time.sleep(0.2)
+    left = [Path(f"/proc/{pid}/cmdline").read_bytes() for pid in workers if Path(f"/proc/{pid}").exists()]
+    assert not left, f"left running: {left}"
+
+
+def _children(pid: int) -> list[int]:
+    """Process ids whose parent is ``pid`` (Linux /proc)."""
+    children = []
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            fields = dict(line.split(":\t", 1) for line in status.read_text().splitlines() if ":\t" in line)
+        except OSError:
+            continue
+        if fields.get("PPid", "").strip() == str(pid):
+            children.append(int(status.parent.name))
+    return children

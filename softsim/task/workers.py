@@ -15,9 +15,11 @@
 from __future__ import annotations
 
 import multiprocessing
+import signal
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,7 +59,8 @@ class LocalExecutor:
         waiting = list(range(len(jobs)))[::-1]
         context = multiprocessing.get_context("spawn")
         while waiting:
-            with ProcessPoolExecutor(min(self.workers, len(waiting)), mp_context=context) as pool:
+            with ProcessPoolExecutor(min(self.workers, len(waiting)), mp_context=context,
+                                     initializer=_leave_interrupts_to_the_parent) as pool, _stopped_on_exit(pool):
                 running = {}
                 broken = False
                 while (waiting and not broken) or running:
@@ -72,6 +75,26 @@ class LocalExecutor:
                         except BrokenProcessPool:
                             broken = True
                             yield index, WorkerDied("the process pool broke while it ran (a worker process died)")
+
+
+def _leave_interrupts_to_the_parent() -> None:
+    """In a worker: ignore Ctrl-C, which the terminal sends the whole process group; the parent
+    stops the workers itself (a worker interrupted mid-import printed a traceback each)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextmanager
+def _stopped_on_exit(pool: ProcessPoolExecutor):
+    """Terminate the pool's workers when the parent leaves early (Ctrl-C, SIGTERM, an error):
+    shutting a pool down waits for its running jobs, whole trials."""
+    try:
+        yield
+    except BaseException:
+        processes = list((getattr(pool, "_processes", None) or {}).values())  # no public call before 3.14
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        raise
 
 
 MAX_ATTEMPTS = 3
