@@ -358,7 +358,8 @@ class _Checker:
             record.held_offset = self._offset_in_palm()
         if record.lifted_step >= 0 and record.drop_step < 0 and step - record.last_contact_step >= self.gap_steps:
             record.drop_step = step
-        if step + max(1, round(1.0 / (CHECK_RATE_HZ * self.dt))) >= self.release_step and record.held_offset is not None:
+        carried = record.held_offset is not None and record.drop_step < 0  # a dropped object's offset is no creep
+        if step + max(1, round(1.0 / (CHECK_RATE_HZ * self.dt))) >= self.release_step and carried:
             record.slip_m = float(np.linalg.norm(self._offset_in_palm() - record.held_offset))
 
     def _offset_in_palm(self) -> np.ndarray:
