@@ -10,6 +10,7 @@ import click
 from softsim.task.batch import run_batch
 from softsim.task.observer import TrialInfo
 from softsim.task.scenario import load_scenario, with_overrides
+from softsim.task.trial import OUTCOMES
 
 
 def mcap_observers(logs_dir: Path, sample_period_s: float, first_trials: int | None, info: TrialInfo) -> list:
@@ -27,7 +28,7 @@ def mcap_observers(logs_dir: Path, sample_period_s: float, first_trials: int | N
 @click.option("--trials", type=int, default=None, help="Trials per object (default: the scenario's).")
 @click.option("--seed", type=int, default=None, help="Batch seed (default: the scenario's).")
 @click.option("--workers", type=int, default=1, show_default=True, help="Worker processes.")
-@click.option("--out", "out_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
+@click.option("--out", "-o", "out_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
               help="Output folder (default: results/<scenario name>).")
 @click.option("--resume", is_flag=True, help="Complete a killed batch in --out, keeping its rows.")
 @click.option("--no-log", is_flag=True, help="Write no MCAP logs.")
@@ -53,6 +54,8 @@ def run(scenario_path: Path, trials: int | None, seed: int | None, workers: int,
     summary = run_batch(scenario, out_dir, workers=workers, resume=resume, observer_factory=factory,
                         progress=not no_progress)
     for row in summary.objects:
+        failures = ", ".join(f"{getattr(row, name)} {name}" for name in OUTCOMES[1:] if getattr(row, name))
         click.echo(f"{row.object:>16}: {row.successes}/{row.trials} success "
-                   f"({100 * row.success_rate:.0f} %, 95 % CI {100 * row.ci_low:.0f}-{100 * row.ci_high:.0f} %)")
+                   f"({100 * row.success_rate:.0f} %, 95 % CI {100 * row.ci_low:.0f}-{100 * row.ci_high:.0f} %)"
+                   + (f"; {failures}" if failures else ""))
     click.echo(f"wrote {summary.trials_csv} and {summary.summary_csv}")

@@ -17,7 +17,7 @@ RAY_LOCAL_CPUS = 2
 
 @click.command("sweep")
 @click.argument("sweep_path", metavar="SWEEP.yaml", type=click.Path(path_type=Path, dir_okay=False))
-@click.option("--out", "out_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
+@click.option("--out", "-o", "out_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
               help="Output folder (default: results/<sweep name>).")
 @click.option("--executor", type=click.Choice(EXECUTORS), default="local", show_default=True,
               help="local: processes on this machine; ray: Ray tasks (pip install 'softsim[ray]').")
@@ -52,4 +52,4 @@ def sweep_command(sweep_path: Path, out_dir: Path | None, executor: str, address
                    f"median {row.median_wall_time_s:.2f} s wall per trial")
     if summary.trials_retried:
         click.echo(f"{summary.trials_retried} trial(s) restarted after a worker died (see retry_reason)")
-    click.echo(f"wrote {summary.trials_csv}, {summary.summary_csv} and {', '.join(p.name for p in summary.plots)}")
+    click.echo(f"wrote {', '.join(str(path) for path in (summary.trials_csv, summary.summary_csv, *summary.plots))}")
