@@ -44,6 +44,12 @@ class SoftsimError(Exception):
         return f"{head}: {self.message}"
 
 
+class MissingFile(SoftsimError):
+    """A file an input names is not where it says (a results folder moved or copied without the
+    files its scenario names, a description renamed): the report states it where it needs the
+    file, rather than failing."""
+
+
 class Diverged(Exception):
     """The simulation left the physical range; ``reason`` says how, when and where. Raised by
     the divergence guard (softsim.physics.guard); a batch records it as the trial's outcome, the

@@ -139,9 +139,10 @@ class SourceDocument:
             path = path[:-1]
         return Location(self.path, *self.value_marks.get((), (1, 1)))
 
-    def error(self, path: Sequence[str | int], message: str, *, key: bool = False) -> SoftsimError:
-        """A SoftsimError about the field at ``path``, located in this document."""
-        return SoftsimError(message, self.locate(path, key=key), format_field_path(path) or ROOT_FIELD)
+    def error(self, path: Sequence[str | int], message: str, *, key: bool = False,
+              kind: type[SoftsimError] = SoftsimError) -> SoftsimError:
+        """A SoftsimError (or the subclass ``kind``) about the field at ``path``, located in this document."""
+        return kind(message, self.locate(path, key=key), format_field_path(path) or ROOT_FIELD)
 
 
 def read_text(path: str | Path) -> str:

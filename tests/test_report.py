@@ -128,6 +128,21 @@ def test_the_success_table_is_counted_from_trials_csv_whatever_summary_csv_says(
     assert "1 / 2" in text and "1 / 1" not in text
 
 
+def test_a_folder_moved_away_from_the_files_its_scenario_names_still_reports(tmp_path):
+    """scenario.yaml names the description relative to the folder; moved alone, the folder
+    keeps its tables, and the calibration section says what it lacks instead of failing."""
+    import shutil
+
+    moved = tmp_path / "elsewhere" / "run"
+    shutil.copytree(ROOT / "results" / "examples" / "conveyor_pick_place", moved)
+    result = CliRunner().invoke(cli, ["report", str(moved), "--no-snapshots", "--markdown",
+                                      "--bench", str(tmp_path / "none")])
+    assert result.exit_code == 0, result.output
+    text = (moved / "report.md").read_text()
+    assert "20 / 20" in text
+    assert "This section needs the description, which scenario.yaml names but which is not there" in text
+
+
 def test_report_names_every_path_from_the_folder_it_was_made_in(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     results = write_trials(tmp_path / "r", {"dwarf": ["success"]})

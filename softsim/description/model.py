@@ -21,6 +21,7 @@ from typing import Annotated, Any, Literal, Union
 import pybullet_data
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
+from softsim.errors import MissingFile
 from softsim.physics.bending_map import BendingMapFields
 from softsim.source import SourceDocument, StrictModel, load_document, validate
 
@@ -397,7 +398,7 @@ def existing_file(document: SourceDocument, where: Sequence[str | int], what: st
     problem = "is a folder, not a file" if path.is_dir() else "does not exist"
     looked = "" if Path(text).expanduser().is_absolute() else (
         f" (looked for {path}: a relative path is taken from the folder of {document.path.name})")
-    raise document.error(where, f"{what} {text!r} {problem}{looked}")
+    raise document.error(where, f"{what} {text!r} {problem}{looked}", kind=MissingFile)
 
 
 def load_description(path: str | Path) -> LoadedDescription:

@@ -26,7 +26,7 @@ import softsim
 from softsim.atomic_file import write_atomically
 from softsim.description.compiler import is_yaml_description
 from softsim.description.model import FileCalibration, load_description
-from softsim.errors import SoftsimError
+from softsim.errors import MissingFile, SoftsimError
 from softsim.log.mcap_read import TrialLog, read_trial_log
 from softsim.physics.bending_map import CalibrationFile
 from softsim.physics.calibration import read_calibration_csv
@@ -141,7 +141,11 @@ def _outcome_section(results: ResultsDir, images: dict[str, bytes]) -> Section:
 
 def _calibration_section(results: ResultsDir, images: dict[str, bytes]) -> Section:
     section = Section("Calibration: pressure to bending")
-    calibration_path = _calibration_file(results)
+    try:
+        calibration_path = _calibration_file(results)
+    except MissingFile as missing:
+        section.text.append(_missing_text(missing, "the description"))
+        return section
     if calibration_path is None:
         section.text.append("No calibration file named by the description (its channels carry their maps "
                             "inline, or it is a .urdf or .urdf.xacro).")
@@ -192,7 +196,11 @@ def _snapshot_section(results: ResultsDir, log: TrialLog | None, gif: bool,
         section.text.append("Needs a trial log and the resolved scenario (scenario.yaml) in this folder.")
         return section
     observer = SnapshotObserver(frame_period_s=GIF_FRAME_PERIOD_S if gif else None)
-    result = _rerun(results.scenario_path, log, observer)
+    try:
+        result = _rerun(results.scenario_path, log, observer)
+    except MissingFile as missing:
+        section.text.append(_missing_text(missing, "the robot and the object to re-run the trial"))
+        return section
     if not observer.event_frames:
         section.text.append(f"The re-run rendered no frames ({result}).")
         return section
@@ -219,6 +227,12 @@ def _tradeoff_section(bench_dir: Path, images: dict[str, bytes]) -> Section:
     section.text.append(f"From {_shown(bench_dir)}: " + ", ".join(f"{name}.csv" for name in shown) + ".")
     section.images.append(_save(figure, "report_tradeoff.png", images, "speed and accuracy trade-off"))
     return section
+
+
+def _missing_text(missing: MissingFile, needed: str) -> str:
+    """Why a section that needs a file scenario.yaml names is empty."""
+    return (f"This section needs {needed}, which scenario.yaml names but which is not there ({missing}): "
+            "a results folder names its files relative to itself, so move or copy it together with them.")
 
 
 # --- inputs ------------------------------------------------------------------------------------
