@@ -247,3 +247,29 @@ def test_modified_dh_matches_standard_for_same_arm(tmp_path):
     std.update_cfg({**{j: 0.0 for j in std.actuated_joint_names}, **q})
     mod.update_cfg({**{j: 0.0 for j in mod.actuated_joint_names}, **q})
     np.testing.assert_allclose(std.get_transform("flange"), mod.get_transform("flange"), atol=1e-9)
+
+
+def test_a_curvature_profile_is_the_curvature_along_the_finger_whatever_the_segments():
+    """Weights are a step function over equal pieces of the finger: another segment count takes
+    its mean over each of its own pieces (hand-computed), and the whole stays the whole."""
+    from softsim.description.compiler import segment_weights
+
+    profile = (1.0, 2.0, 3.0, 4.0)
+    assert segment_weights(profile, 4) == profile
+    assert segment_weights(profile, 8) == (1.0, 1.0, 2.0, 2.0, 3.0, 3.0, 4.0, 4.0)
+    assert segment_weights(profile, 2) == pytest.approx((1.5, 3.5))
+    assert segment_weights(profile, 3) == pytest.approx((1.25, 2.5, 3.75))
+    assert sum(segment_weights(profile, 7)) / 7 == pytest.approx(sum(profile) / 4)
+    assert segment_weights(None, 3) == (1.0, 1.0, 1.0)
+
+
+def test_a_finger_with_a_profile_can_be_cut_into_other_segments_by_the_benches(tmp_path):
+    """The four-finger description's channel ch1 carries an 8-weight profile; a bench stand of
+    12 segments builds (it raised an IndexError) with the profile's shape spread over them."""
+    from softsim.bench.rig import FingerOverrides, finger_model
+    from softsim.description.soft_tags import read_soft_tags
+
+    model = finger_model(DESCRIPTIONS / "four_finger_xarm6.yaml", finger=1,
+                         overrides=FingerOverrides(segments=12))
+    shares = [t.bend_share for t in read_soft_tags(model.urdf_text)[0] if t.dof == "bend"]
+    assert len(shares) == 12 and sum(shares) == pytest.approx(1.0)

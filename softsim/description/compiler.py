@@ -27,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+import numpy as np
+
 from softsim.description import urdf_elements as ue
 from softsim.description.arm import (
     ARM_JOINT_COUNT, MOVABLE_TYPES, ArmParts, JointLimits, build_dh_arm, joint_limits, merge_urdf_arm,
@@ -191,6 +193,24 @@ def palm_link(palm: CylinderPalm | BoxPalm) -> ET.Element:
                    material="softsim_palm")
 
 
+def segment_weights(curvature_profile: tuple[float, ...] | None, segments: int) -> tuple[float, ...]:
+    """The profile's weight on each of ``segments`` equal pieces of the finger (uniform when None).
+
+    A profile is the curvature as a step function over as many equal pieces of the finger as it
+    has weights, so a finger cut into other segments (an override, a sweep, a bench's --segments)
+    takes the profile's mean over each of its own pieces: the curvature along the finger, not
+    its discretisation, is what the profile describes.
+    """
+    if curvature_profile is None:
+        return (1.0,) * segments
+    if len(curvature_profile) == segments:
+        return tuple(curvature_profile)
+    pieces = len(curvature_profile)
+    cumulative = np.concatenate([[0.0], np.cumsum(curvature_profile)]) / pieces
+    at_edges = np.interp(np.linspace(0.0, 1.0, segments + 1), np.linspace(0.0, 1.0, pieces + 1), cumulative)
+    return tuple(float(w) for w in np.diff(at_edges) * segments)
+
+
 def finger_soft_joints(finger: PlacedFinger, curvature_profile: tuple[float, ...] | None) -> list[SoftJointTag]:
     """The soft-joint tags of one finger, segment by segment, DOFs in bend-lateral-twist-stretch order.
 
@@ -211,7 +231,7 @@ def finger_soft_joints(finger: PlacedFinger, curvature_profile: tuple[float, ...
     omega_1 = first_bending_omega_rad_s(
         bending_rigidity, material.density_kg_m3, spec.width_m, spec.thickness_m, spec.length_m
     )
-    weights = curvature_profile or (1.0,) * n
+    weights = segment_weights(curvature_profile, n)
     total = sum(weights)
     tags = []
     for i in range(n):

@@ -318,8 +318,9 @@ class Channel(StrictModel):
     calibration: Calibration = Field(description="Pressure-to-bending map, inline or from a file.")
     curvature_profile: tuple[Annotated[float, Field(ge=0)], ...] | None = Field(
         None,
-        description="Relative curvature of each segment under pressure (1), normalised to sum 1; "
-        "one weight per segment of every finger on the channel; default uniform.",
+        description="Relative curvature along the finger under pressure (1), normalised to sum 1: "
+        "a step over as many equal pieces as weights (one per segment, usually; a finger cut into "
+        "other segments takes the mean over each of its pieces); default uniform.",
     )
 
     @field_validator("curvature_profile")
@@ -429,14 +430,6 @@ def check_description(description: Description, document: SourceDocument) -> Loa
             raise document.error(
                 ("actuation", "channels", index, "name"), f"no finger uses channel {channel.name!r}"
             )
-        if channel.curvature_profile is not None:
-            for finger in fingers:
-                if finger.channel == channel.name and finger.spec.segments != len(channel.curvature_profile):
-                    raise document.error(
-                        ("actuation", "channels", index, "curvature_profile"),
-                        f"has {len(channel.curvature_profile)} weights but finger {finger.name!r} "
-                        f"has {finger.spec.segments} segments",
-                    )
         if isinstance(channel.calibration, FileCalibration):
             existing_file(document, ("actuation", "channels", index, "calibration", "file"),
                           "calibration file", channel.calibration.file)
