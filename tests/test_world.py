@@ -327,3 +327,18 @@ def test_collision_hull_finds_the_lowest_point_where_the_aabb_of_a_tilted_compou
     com_position, com_orientation = p.getBasePositionAndOrientation(body, physicsClientId=physics_client)
     assert hull.lowest_z(com_position, com_orientation) == pytest.approx(exact, abs=1e-9)
     assert p.getAABB(body, -1, physicsClientId=physics_client)[0][2] < exact - 0.002   # why the hull is needed
+
+
+def test_a_user_urdf_rests_on_its_exact_lowest_point(physics_client, tmp_path):
+    """The L shape's product of inertia tilts its principal axes, and pybullet's AABB turns with
+    them (31 mm too low at rest): the size and footprint come from the exact collision geometry."""
+    from softsim.world.objects import collision_hull
+
+    urdf = tmp_path / "l_shape.urdf"
+    urdf.write_text(L_SHAPE_URDF)
+    spec = resolve_object(urdf, cache_dir=tmp_path / "cache")
+    assert spec.size_m == pytest.approx((0.06, 0.03, 0.068), abs=1e-9)
+    assert spec.base_offset_m == pytest.approx((-0.03, 0.0, 0.0), abs=1e-9)
+    body = spawn(physics_client, spec, (0.1, 0.2, 0.3), yaw_rad=0.7)
+    pose = p.getBasePositionAndOrientation(body, physicsClientId=physics_client)
+    assert collision_hull(physics_client, body).lowest_z(*pose) == pytest.approx(0.3, abs=1e-9)

@@ -10,6 +10,8 @@ file, or the description's top), the field path naming the element, e.g.
 :func:`check_structure` refuses what pybullet would refuse or simulate wrongly: a joint naming a
 link that does not exist, links not joined into one tree, a mass that is not > 0 and finite, a
 negative or non-finite moment of inertia, a joint limit that is not a number.
+:func:`check_inertial` with ``solid`` also refuses an inertia no real body has (the links of an
+object to pick are held to it; robot descriptions keep the checks above).
 """
 
 from __future__ import annotations
@@ -19,12 +21,17 @@ from dataclasses import dataclass
 from xml.etree import ElementTree as ET
 from xml.parsers import expat
 
+import numpy as np
+
 from softsim.errors import Location, SoftsimError
 from softsim.source import ROOT_FIELD
 
 LIMIT_ATTRIBUTES = ("lower", "upper", "effort", "velocity")
 INERTIA_DIAGONAL = ("ixx", "iyy", "izz")
 INERTIA_OFF_DIAGONAL = ("ixy", "ixz", "iyz")
+TRIANGLE_SLACK = 1e-6
+"""Relative slack of the triangle inequality of principal moments, for the rounding of a file's
+digits (a thin plate's largest moment is exactly the sum of the other two)."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +78,20 @@ class UrdfSource:
         if at_least is not None and not value >= at_least:
             raise self.error(element, where, f"must be >= {at_least:g} (got {text!r})")
         return value
+
+    def vector(self, element: ET.Element | None, attribute: str, field_path: str) -> tuple[float, float, float]:
+        """The three finite numbers in ``element``'s ``attribute`` (an origin's ``xyz`` or ``rpy``);
+        zeros when the element or the attribute is absent, as in URDF."""
+        if element is None or attribute not in element.attrib:
+            return (0.0, 0.0, 0.0)
+        text = element.get(attribute)
+        try:
+            values = tuple(float(word) for word in text.split())
+        except ValueError:
+            values = ()
+        if len(values) != 3 or not all(math.isfinite(value) for value in values):
+            raise self.error(element, f"{field_path}.{attribute}", f"must be three finite numbers (got {text!r})")
+        return values
 
     def name(self, element: ET.Element, field_path: str) -> str:
         """The ``name`` attribute of a link, joint or channel; an error when it has none."""
@@ -147,7 +168,7 @@ def check_elements(source: UrdfSource) -> dict[str, ET.Element]:
     robot = source.root
     links = _by_name(source, robot.findall("link"))
     for link_name, link in links.items():
-        _check_inertial(source, link, f"link[{link_name}].inertial")
+        check_inertial(source, link, f"link[{link_name}].inertial")
     for name, joint in _by_name(source, robot.findall("joint")).items():
         for role in ("parent", "child"):
             element = joint.find(role)
@@ -173,17 +194,47 @@ def _by_name(source: UrdfSource, elements: list[ET.Element]) -> dict[str, ET.Ele
     return named
 
 
-def _check_inertial(source: UrdfSource, link: ET.Element, where: str) -> None:
-    """A link's ``<inertial>``, where given: mass >= 0 and finite (0 is pybullet's static link, as
-    pybullet_data's kuka_iiwa base), inertia diagonal >= 0 and finite."""
+def check_inertial(source: UrdfSource, link: ET.Element, where: str, *,
+                   solid: bool = False) -> tuple[float, np.ndarray] | None:
+    """A link's ``<inertial>`` checked: its mass (kg) and inertia matrix (kg m^2, about the centre
+    of mass, in the inertial frame), None when the link has none.
+
+    Always: mass >= 0 and finite (0 is pybullet's static link, as pybullet_data's kuka_iiwa base),
+    inertia diagonal >= 0 and finite. With ``solid``: mass > 0, an ``<inertia>`` given, and the
+    inertia of a real body: positive principal moments, the largest at most the sum of the other
+    two (Ixx + Iyy - Izz is twice the mass's second moment along z, never negative).
+    """
     inertial = link.find("inertial")
     if inertial is None:
-        return
+        return None
     mass = inertial.find("mass")
     if mass is None:
         raise source.error(inertial, where, 'needs a <mass value="..."/> (kg)')
-    source.number(mass, "value", f"{where}.mass", at_least=0)
+    mass_kg = source.number(mass, "value", f"{where}.mass", greater_than=0 if solid else None,
+                            at_least=None if solid else 0)
     inertia = inertial.find("inertia")
-    for attribute in INERTIA_DIAGONAL + INERTIA_OFF_DIAGONAL if inertia is not None else ():
-        source.number(inertia, attribute, f"{where}.inertia", default=0.0,
-                      at_least=0 if attribute in INERTIA_DIAGONAL else None)
+    if inertia is None and solid:
+        raise source.error(inertial, where, 'needs an <inertia ixx="..." .../> (kg m2)')
+    values = dict.fromkeys(INERTIA_DIAGONAL + INERTIA_OFF_DIAGONAL, 0.0)
+    if inertia is not None:
+        values = {attribute: source.number(inertia, attribute, f"{where}.inertia", default=0.0,
+                                           at_least=0 if attribute in INERTIA_DIAGONAL else None)
+                  for attribute in values}
+    tensor = np.array([[values["ixx"], values["ixy"], values["ixz"]],
+                       [values["ixy"], values["iyy"], values["iyz"]],
+                       [values["ixz"], values["iyz"], values["izz"]]])
+    if solid:
+        _check_real_body(source, inertia, f"{where}.inertia", tensor)
+    return mass_kg, tensor
+
+
+def _check_real_body(source: UrdfSource, inertia: ET.Element, where: str, tensor: np.ndarray) -> None:
+    """Refuse an inertia matrix no body has: a principal moment <= 0, or the largest above the sum
+    of the other two (beyond :data:`TRIANGLE_SLACK`)."""
+    low, middle, high = np.linalg.eigvalsh(tensor)
+    moments = f"principal moments {low:.4g}, {middle:.4g}, {high:.4g} kg m2"
+    if not low > 0.0:
+        raise source.error(inertia, where, f"{moments}: a solid body's are all > 0")
+    if high > (low + middle) * (1.0 + TRIANGLE_SLACK):
+        raise source.error(inertia, where, f"{moments}: no body has these, the largest must be at most "
+                                           "the sum of the other two (Ixx + Iyy >= Izz)")

@@ -18,7 +18,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import os
 import tempfile
 import time
 from dataclasses import dataclass
@@ -32,19 +31,18 @@ from scipy.spatial.transform import Rotation
 
 from softsim.errors import Location, SoftsimError
 from softsim.quiet_output import STDOUT_FD, silenced
+from softsim.world.object_cache import cache_entry
 
-CACHE_DIR_ENV_VAR = "SOFTSIM_CACHE_DIR"
-"""Environment variable that overrides the mesh cache directory."""
-
-DEFAULT_CACHE_DIR = Path("~/.cache/softsim/meshes")
-"""Where decomposed user meshes are cached unless SOFTSIM_CACHE_DIR or an argument says otherwise."""
-
-CACHE_FORMAT_VERSION = 1
-"""Bumped whenever the cached layout changes, so stale cache entries are not reused."""
+CACHE_FORMAT_VERSION = 2
+"""Bumped whenever the cached output changes, so stale cache entries are not reused (2: an open
+mesh is repaired or refused, where 1 gave it the inertia of its V-HACD hulls)."""
 
 MIN_OBJECT_EXTENT_M = 0.005
 MAX_OBJECT_EXTENT_M = 2.0
-"""Plausible range of an imported object's largest extent; outside it the mesh units are wrong."""
+"""Range of an imported object's largest extent: below it there is nothing to grasp, above it the
+mesh units are wrong."""
+EXTENT_TOLERANCE = 1e-6
+"""Relative slack of that range, so that a 5 mm part stored in float32 (0.0049999999 m) passes."""
 MIN_OBJECT_VOLUME_M3 = 1e-9
 """Least convex-hull volume (1 mm^3) of an object mesh: below it the mesh is a sheet or a line."""
 
@@ -235,14 +233,9 @@ def _write_obj(path: Path, mesh: trimesh.Trimesh) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def default_cache_dir() -> Path:
-    """The mesh cache directory: $SOFTSIM_CACHE_DIR if set, else ~/.cache/softsim/meshes."""
-    override = os.environ.get(CACHE_DIR_ENV_VAR)
-    return Path(override).expanduser() if override else DEFAULT_CACHE_DIR.expanduser()
-
-
 def load_mesh(mesh_path: Path, mesh_scale: float = 1.0) -> trimesh.Trimesh:
-    """Load an OBJ or STL file as one triangle mesh in metres, or raise SoftsimError saying why not."""
+    """Load an OBJ or STL file as one closed triangle mesh in metres (:func:`closed_solid`), or
+    raise SoftsimError saying why not."""
     location = Location(file=mesh_path)
     if not mesh_path.is_file():
         raise SoftsimError(f"mesh file not found: {mesh_path}", location)
@@ -257,17 +250,44 @@ def load_mesh(mesh_path: Path, mesh_scale: float = 1.0) -> trimesh.Trimesh:
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise SoftsimError("mesh has no triangles", location)
     mesh.apply_scale(mesh_scale)
-    largest_extent_m = float(np.max(mesh.extents))
-    if not MIN_OBJECT_EXTENT_M <= largest_extent_m <= MAX_OBJECT_EXTENT_M:
-        raise SoftsimError(
-            f"mesh is {largest_extent_m:.4g} m across after scaling by {mesh_scale}; expected "
-            f"{MIN_OBJECT_EXTENT_M}-{MAX_OBJECT_EXTENT_M} m (is the file in millimetres? "
-            f"then pass mesh_scale=0.001)", location, "mesh_scale")
+    _check_extent(mesh, mesh_scale, location)
     # V-HACD never returns on a mesh with no volume (a single sheet): refuse it first.
     if _hull_volume_m3(mesh) < MIN_OBJECT_VOLUME_M3:
         raise SoftsimError("mesh encloses no volume (a flat sheet or a line?): an object to grasp "
                            "needs a solid", location)
-    return mesh
+    return closed_solid(mesh, location)
+
+
+def _check_extent(mesh: trimesh.Trimesh, mesh_scale: float, location: Location) -> None:
+    """Refuse a mesh whose largest extent (m, after scaling) is outside the graspable range."""
+    largest_extent_m = float(np.max(mesh.extents))
+    allowed = (f"an object's largest extent must be {MIN_OBJECT_EXTENT_M:g}-{MAX_OBJECT_EXTENT_M:g} m, "
+               "and mesh_scale multiplies the file's coordinates")
+    size = f"mesh is {largest_extent_m:.6g} m across after scaling by {mesh_scale:g}"
+    if largest_extent_m > MAX_OBJECT_EXTENT_M * (1.0 + EXTENT_TOLERANCE):
+        raise SoftsimError(f"{size}: too big ({allowed}; is the file in millimetres? then pass "
+                           "mesh_scale=0.001)", location, "mesh_scale")
+    if largest_extent_m < MIN_OBJECT_EXTENT_M * (1.0 - EXTENT_TOLERANCE):
+        raise SoftsimError(f"{size}: too small to grasp ({allowed})", location, "mesh_scale")
+
+
+def closed_solid(mesh: trimesh.Trimesh, location: Location) -> trimesh.Trimesh:
+    """The mesh itself when it is a closed solid, else a copy repaired where the repair is exact
+    (trimesh: holes of one triangle or one quad filled, winding made consistent and normals
+    outward), else a SoftsimError: an open mesh's volume integrals are a shell's, not a solid's."""
+    if mesh.is_volume:
+        return mesh
+    repaired = mesh.copy()
+    trimesh.repair.fill_holes(repaired)
+    trimesh.repair.fix_normals(repaired)
+    if repaired.is_volume:
+        return repaired
+    _, faces_per_edge = np.unique(repaired.edges_sorted, axis=0, return_counts=True)
+    raise SoftsimError(
+        f"mesh is not a closed solid: {int(np.sum(faces_per_edge == 1))} open edges and "
+        f"{int(np.sum(faces_per_edge > 2))} edges shared by more than two faces after trimesh's "
+        "repair (normals, one-triangle and quad holes); its mass properties would be those of a "
+        "shell: close it, or give a URDF with its inertia", location)
 
 
 def _hull_volume_m3(mesh: trimesh.Trimesh) -> float:
@@ -288,8 +308,8 @@ def import_mesh(mesh_path: Path, mass_kg: float, lateral_friction: float,
 
     The mesh is turned by rest_rpy_rad (URDF roll-pitch-yaw; zero for a z-up file) into the pose in
     which it rests, then moved so that its footprint centre is at the origin and its lowest point
-    at z = 0. Its inertia is that of the mesh itself when it is a closed
-    solid, else that of the union of its convex parts, scaled to mass_kg.
+    at z = 0. Its mass properties are those of the closed solid (:func:`closed_solid`) of uniform
+    density and mass mass_kg.
     """
     mesh = load_mesh(Path(mesh_path), mesh_scale)
     source_bytes = Path(mesh_path).read_bytes()
@@ -297,7 +317,7 @@ def import_mesh(mesh_path: Path, mass_kg: float, lateral_friction: float,
                   "spinning_friction": spinning_friction, "rolling_friction": rolling_friction,
                   "mesh_scale": mesh_scale, "rest_rpy_rad": list(rest_rpy_rad), "vhacd": settings.__dict__, "suffix": Path(mesh_path).suffix.lower()}
     digest = hashlib.sha256(source_bytes + json.dumps(parameters, sort_keys=True).encode()).hexdigest()
-    entry_dir = (cache_dir if cache_dir is not None else default_cache_dir()) / digest[:32]
+    entry_dir = cache_entry(digest, cache_dir)
     name = _urdf_safe_name(Path(mesh_path).stem)
     urdf_path = entry_dir / f"{name}.urdf"
     summary_path = entry_dir / "summary.json"
@@ -312,8 +332,7 @@ def import_mesh(mesh_path: Path, mass_kg: float, lateral_friction: float,
     started_s = time.perf_counter()
     hulls = run_vhacd(mesh, settings)
     vhacd_time_s = time.perf_counter() - started_s
-    solid = mesh if mesh.is_volume else trimesh.util.concatenate(hulls)
-    inertial = mass_properties(solid, mass_kg)
+    inertial = mass_properties(mesh, mass_kg)
     write_object_urdf(entry_dir, name, mesh, hulls, inertial, lateral_friction, spinning_friction,
                       rolling_friction)
     size_m = tuple(float(x) for x in mesh.extents)

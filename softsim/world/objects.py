@@ -27,6 +27,7 @@ import pybullet_data
 from softsim.errors import Location, SoftsimError
 from softsim.physics.engine import connect
 from softsim.quiet_output import STDOUT_FD, silenced
+from softsim.world.rigid_urdf import rigid_urdf
 
 LIBRARY_DIR = Path(__file__).resolve().parent.parent / "data" / "objects"
 """Where the shipped objects live: one folder per object with its URDF, meshes and spec.json
@@ -48,7 +49,6 @@ USER_GRASP_HEIGHT_FRACTION = 0.5
 
 DEFAULT_USER_LATERAL_FRICTION = 0.65
 """Lateral friction given to a user mesh when none is stated: that of printed PLA on rubber."""
-
 
 @dataclass(frozen=True)
 class ObjectSpec:
@@ -72,8 +72,6 @@ class ObjectSpec:
     """Orientation of the URDF base when the object rests naturally, before any yaw."""
     base_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """URDF base position relative to the rest point (footprint centre on the support), yaw 0."""
-    inertia_from_file: bool = True
-    """Load with URDF_USE_INERTIA_FROM_FILE (False when the URDF's inertia is not trustworthy)."""
 
     @property
     def height_m(self) -> float:
@@ -112,16 +110,17 @@ def resolve_object(name_or_path: str | Path, mass_kg: float | None = None, frict
     """Turn an object name, URDF path or mesh path into an ObjectSpec, overriding mass and friction if given.
 
     ``rest_rpy_rad`` is the orientation in which a user URDF or mesh rests naturally (e.g. (pi/2, 0,
-    0) for pybullet's y-up duck); shipped objects already rest in the identity orientation. Meshes
-    are decomposed into convex parts and cached (see ``mesh_import.import_mesh``; ``cache_dir``
-    defaults to $SOFTSIM_CACHE_DIR or ~/.cache/softsim/meshes).
+    0) for pybullet's y-up duck); shipped objects already rest in the identity orientation.
+    ``mesh_scale`` applies to meshes only. A user URDF is merged into one rigid link
+    (``rigid_urdf``); meshes are decomposed into convex parts (``mesh_import.import_mesh``);
+    both are cached in ``cache_dir`` (default ``object_cache.default_cache_dir``).
     """
     _check_mass_and_friction(mass_kg, friction)
     text = str(name_or_path)
     library = load_library()
     if text in library:
-        if tuple(rest_rpy_rad) != (0.0, 0.0, 0.0):
-            raise SoftsimError(f"shipped object '{text}' has a fixed rest pose", field_path="rest_rpy_rad")
+        _refuse_unused(f"shipped object '{text}', which has its own rest pose and size",
+                       rest_rpy_rad=tuple(rest_rpy_rad) != (0.0, 0.0, 0.0), mesh_scale=mesh_scale != 1.0)
         return _with_overrides(library[text], mass_kg, friction)
     if text.startswith(PYBULLET_DATA_PREFIX):
         path = Path(pybullet_data.getDataPath()) / text[len(PYBULLET_DATA_PREFIX):]
@@ -135,7 +134,14 @@ def resolve_object(name_or_path: str | Path, mass_kg: float | None = None, frict
     if not path.is_file():
         raise SoftsimError(f"object file not found: {path}", Location(file=path), "object")
     if suffix == ".urdf":
-        return _with_overrides(_probe_urdf(path, rest_rpy_rad), mass_kg, friction)
+        _refuse_unused("a URDF object (scale its meshes with their <mesh scale>)", mesh_scale=mesh_scale != 1.0)
+        try:
+            spec = _probe_urdf(path, rest_rpy_rad, cache_dir)
+        except SoftsimError as error:
+            # a scenario reports this at its object field with the message alone: keep the
+            # URDF's file:line:col in the message
+            raise SoftsimError(str(error), field_path="object") from None
+        return _with_overrides(spec, mass_kg, friction)
     if mass_kg is None:
         raise SoftsimError("a mesh object needs its mass (mass_kg)", Location(file=path), "mass_kg")
     lateral_friction = DEFAULT_USER_LATERAL_FRICTION if friction is None else friction
@@ -176,11 +182,10 @@ def spawn(physics_client: int, spec: ObjectSpec, position: Sequence[float], yaw_
     yaw_quaternion = (0.0, 0.0, math.sin(yaw_rad / 2.0), math.cos(yaw_rad / 2.0))
     _, orientation = p.multiplyTransforms((0, 0, 0), yaw_quaternion, (0, 0, 0),
                                           spec.rest_orientation_xyzw, physicsClientId=physics_client)
-    flags = p.URDF_USE_INERTIA_FROM_FILE if spec.inertia_from_file else 0
     try:
         with silenced(STDOUT_FD):
-            body_id = p.loadURDF(str(spec.urdf_path), base_position, orientation, flags=flags,
-                                 physicsClientId=physics_client)
+            body_id = p.loadURDF(str(spec.urdf_path), base_position, orientation,
+                                 flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=physics_client)
     except p.error as error:
         raise SoftsimError(f"pybullet cannot load {spec.urdf_path}: {error}",
                            Location(file=spec.urdf_path)) from error
@@ -213,12 +218,24 @@ class CollisionHull:
         x, y, z, w = orientation_xyzw
         # third row of the rotation matrix: the world z of each base-frame axis
         up = np.array([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)])
+        return position[2] + self._lowest_along(up)
+
+    def bounds_m(self, position: Sequence[float],
+                 orientation_xyzw: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """Exact world axis-aligned box (lowest and highest corner, m) with the base frame at this pose."""
+        rows = np.array(p.getMatrixFromQuaternion(orientation_xyzw)).reshape(3, 3)
+        low = np.array([position[axis] + self._lowest_along(rows[axis]) for axis in range(3)])
+        high = np.array([position[axis] - self._lowest_along(-rows[axis]) for axis in range(3)])
+        return low, high
+
+    def _lowest_along(self, direction: np.ndarray) -> float:
+        """Least coordinate (m) of the geometry along a unit direction given in the base frame."""
         lowest = np.inf
         if len(self.points):
-            lowest = float(np.min(self.points @ up))
+            lowest = float(np.min(self.points @ direction))
         if len(self.sphere_radii):
-            lowest = min(lowest, float(np.min(self.sphere_centres @ up - self.sphere_radii)))
-        return position[2] + lowest
+            lowest = min(lowest, float(np.min(self.sphere_centres @ direction - self.sphere_radii)))
+        return lowest
 
 
 def collision_hull(physics_client: int, body_id: int) -> CollisionHull:
@@ -285,44 +302,46 @@ def _with_overrides(spec: ObjectSpec, mass_kg: float | None, friction: float | N
     return dataclasses.replace(spec, **changes) if changes else spec
 
 
-def _probe_urdf(urdf_path: Path, rest_rpy_rad: Sequence[float]) -> ObjectSpec:
-    """Load a user URDF in a private DIRECT client to read its mass, friction, size and footprint."""
+def _refuse_unused(what: str, **given: bool) -> None:
+    """Refuse a setting this kind of object does not use (``given``: field name -> whether it was
+    set), rather than ignore it silently."""
+    for field_path, is_given in given.items():
+        if is_given:
+            raise SoftsimError(f"{field_path} does not apply to {what}", field_path=field_path)
+
+
+def _probe_urdf(urdf_path: Path, rest_rpy_rad: Sequence[float], cache_dir: Path | None) -> ObjectSpec:
+    """Merge a user URDF into one rigid link and load that in a private DIRECT client to read its
+    mass, friction, size and footprint (from its exact collision geometry)."""
+    rigid_path = rigid_urdf(urdf_path, cache_dir)
     rest_orientation = tuple(p.getQuaternionFromEuler(list(rest_rpy_rad)))
     probe_client = connect()
     try:
         try:
             with silenced(STDOUT_FD):
-                body_id = p.loadURDF(str(urdf_path), (0, 0, 0), rest_orientation,
-                                     physicsClientId=probe_client)
+                body_id = p.loadURDF(str(rigid_path), (0, 0, 0), rest_orientation,
+                                     flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=probe_client)
         except p.error as error:
-            raise SoftsimError(f"pybullet cannot load this URDF: {error}",
-                               Location(file=urdf_path), "object") from error
-        mass_kg, lateral_friction, *_ = p.getDynamicsInfo(body_id, -1, physicsClientId=probe_client)
-        spinning_friction, rolling_friction = p.getDynamicsInfo(body_id, -1, physicsClientId=probe_client)[6:8]
-        links = range(-1, p.getNumJoints(body_id, physicsClientId=probe_client))
-        boxes = [p.getAABB(body_id, link, physicsClientId=probe_client) for link in links]
-        part_count = sum(len(p.getCollisionShapeData(body_id, link, physicsClientId=probe_client))
-                         for link in links)
+            raise SoftsimError(f"pybullet cannot load this URDF: {error}", Location(file=urdf_path)) from error
+        info = p.getDynamicsInfo(body_id, -1, physicsClientId=probe_client)
+        part_count = len(p.getCollisionShapeData(body_id, -1, physicsClientId=probe_client))
+        pose = p.getBasePositionAndOrientation(body_id, physicsClientId=probe_client)
+        low, high = collision_hull(probe_client, body_id).bounds_m(*pose)
     finally:
         p.disconnect(physicsClientId=probe_client)
-    low = [min(box[0][axis] for box in boxes) for axis in range(3)]
-    high = [max(box[1][axis] for box in boxes) for axis in range(3)]
-    size_m = tuple(high[axis] - low[axis] for axis in range(3))
-    if mass_kg <= 0.0:
-        raise SoftsimError("URDF base has no mass (a static body cannot be picked)",
-                           Location(file=urdf_path), "object")
+    size_m = tuple(float(x) for x in high - low)
     return ObjectSpec(
         name=urdf_path.stem,
-        urdf_path=urdf_path,
-        mass_kg=mass_kg,
-        lateral_friction=lateral_friction,
-        spinning_friction=spinning_friction,
-        rolling_friction=rolling_friction,
+        urdf_path=rigid_path,
+        mass_kg=info[0],
+        lateral_friction=info[1],
+        spinning_friction=info[7],
+        rolling_friction=info[6],
         size_m=size_m,
         grasp_height_m=USER_GRASP_HEIGHT_FRACTION * size_m[2],
         convex_part_count=part_count,
-        source_notes=f"user URDF {urdf_path}; mass and friction from the file unless overridden",
+        source_notes=(f"user URDF {urdf_path}, merged into one rigid link ({rigid_path}); mass, "
+                      "inertia and friction from the file unless overridden"),
         rest_orientation_xyzw=rest_orientation,
-        base_offset_m=(-(low[0] + high[0]) / 2.0, -(low[1] + high[1]) / 2.0, -low[2]),
-        inertia_from_file=False,
+        base_offset_m=(-float(low[0] + high[0]) / 2.0, -float(low[1] + high[1]) / 2.0, -float(low[2])),
     )
