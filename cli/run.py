@@ -58,4 +58,8 @@ def run(scenario_path: Path, trials: int | None, seed: int | None, workers: int,
         click.echo(f"{row.object:>16}: {row.successes}/{row.trials} success "
                    f"({100 * row.success_rate:.0f} %, 95 % CI {100 * row.ci_low:.0f}-{100 * row.ci_high:.0f} %)"
                    + (f"; {failures}" if failures else ""))
+    if summary.trials_resumed:
+        click.echo(f"resumed: {summary.trials_resumed} trial(s) kept from the earlier run, {summary.trials_run} run now")
+    if summary.trials_retried:
+        click.echo(f"{summary.trials_retried} trial(s) restarted after their worker process died")
     click.echo(f"wrote {summary.trials_csv} and {summary.summary_csv}")

@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!--
-  The xacro twin of pneunet3.yaml: xArm 6 from pybullet_data, a 35 mm disc palm, three bend-only
+  The xacro twin of pneunet3.yaml: xArm 6 from pybullet_data, a disc palm of 58 mm radius, three bend-only
   PneuNet fingers 120 deg apart, one channel each. softsim passes the arguments pybullet_data and
   softsim_xacro. Compile with: softsim compile descriptions/pneunet3.urdf.xacro
   The bending map is read from calibration/pneunet_default.yaml, as in the YAML twin.

@@ -56,7 +56,12 @@ class Diverged(Exception):
     CLI prints it for a single run (a bench), exit 2."""
 
     def __init__(self, reason: str, time_s: float, joint: str):
-        super().__init__(f"diverged: {reason} at t={time_s:.4f} s, joint {joint}")
         self.reason = reason
         self.time_s = time_s
         self.joint = joint
+        super().__init__(f"diverged: {self.detail}")
+
+    @property
+    def detail(self) -> str:
+        """What, when and where, without the word "diverged" (a trial row's outcome says it)."""
+        return f"{self.reason} at t={self.time_s:.4f} s, joint {self.joint}"

@@ -143,6 +143,17 @@ def test_a_folder_moved_away_from_the_files_its_scenario_names_still_reports(tmp
     assert "This section needs the description, which scenario.yaml names but which is not there" in text
 
 
+def test_an_unfinished_batch_says_how_many_trials_have_rows(tmp_path):
+    import shutil
+
+    folder = tmp_path / "examples"
+    shutil.copytree(ROOT / "results" / "examples" / "conveyor_pick_place", folder)
+    lines = (folder / "trials.csv").read_text().splitlines(keepends=True)
+    (folder / "trials.csv").write_text("".join(lines[:8]))   # killed after 7 of 100 trials
+    build_report(folder, bench_dir=tmp_path / "none", snapshots=False, markdown=True)
+    assert "Only 7 of the batch's 100 trials have rows" in (folder / "report.md").read_text()
+
+
 def test_report_names_every_path_from_the_folder_it_was_made_in(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     results = write_trials(tmp_path / "r", {"dwarf": ["success"]})

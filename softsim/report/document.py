@@ -35,7 +35,8 @@ from softsim.report.results import ResultsDir, bench_tables, find_baseline, read
 from softsim.report import sweep as sweep_report
 from softsim.report.snapshots import SnapshotObserver, gif_bytes
 from softsim.report.statistics import outcome_counts, success_table
-from softsim.source import load_model
+from softsim.source import load_document, load_model, validate
+from softsim.task.scenario import Scenario
 from softsim.task.trial import OUTCOMES
 
 DEFAULT_CALIBRATION = Path(__file__).resolve().parents[2] / "descriptions" / "calibration" / "pneunet_default.yaml"
@@ -78,6 +79,11 @@ def build_report(results_dir: str | Path, baseline_dir: str | Path | None = None
     images: dict[str, bytes] = {}  # file name -> content, written once every section is made
     sections = [_success_section(results, baseline, images), _outcome_section(results, images),
                 _calibration_section(results, images)]
+    if sweep is not None:
+        for pooled in sections[:2]:
+            pooled.text.append("These counts pool every point of the sweep; the section above gives each point's.")
+    else:
+        sections[0].text += _unfinished_note(results)
     if sweep is not None:
         section = Section(sweep_report.SECTION_TITLE, sweep_report.section_text(sweep), sweep_report.section_table(sweep))
         section.images.append(_save(sweep_report.section_figure(sweep), "report_sweep.png", images,
@@ -127,6 +133,19 @@ def _success_section(results: ResultsDir, baseline: ResultsDir | None, images: d
     section.images.append(_save(figures.success_figure(tables), "report_success.png", images,
                                 "success rate per object"))
     return section
+
+
+def _unfinished_note(results: ResultsDir) -> list[str]:
+    """A line saying how many of the batch's trials have rows, when some have none yet (a batch
+    killed or still running); nothing when all do or the folder has no scenario.yaml."""
+    if results.scenario_path is None:
+        return []
+    scenario = validate(Scenario, load_document(results.scenario_path))
+    expected = scenario.trials_per_object * len(scenario.objects)
+    if len(results.trials) >= expected:
+        return []
+    return [f"Only {len(results.trials)} of the batch's {expected} trials have rows (a batch killed or still "
+            "running): the same softsim run with --resume completes it."]
 
 
 def _outcome_section(results: ResultsDir, images: dict[str, bytes]) -> Section:

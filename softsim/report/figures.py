@@ -52,11 +52,18 @@ def success_figure(tables: dict[str, list[ObjectSuccess]]) -> Figure:
         for xi, top, row in zip(x, high, rows):  # the counts over each interval: a 0 % bar shows none
             if row and row.trials:
                 axes.text(xi, top + 1.0, f"{row.successes}/{row.trials}", ha="center", va="bottom", fontsize=7)
-    axes.set_xticks(np.arange(len(objects)), objects)
+    _object_ticks(axes, objects)
     axes.set_ylim(0, 108)
     axes.set_ylabel("success rate (%), 95 % Wilson interval")
     figure.legend(loc="outside upper center", ncols=max(1, len(tables)))  # clear of every bar
     return figure
+
+
+def _object_ticks(axes, objects: list[str]) -> None:
+    """One tick per object, slanted where the names would run into each other (many objects or
+    long names: nine user objects wrote box_invertedcyl_holes)."""
+    crowded = sum(len(name) for name in objects) > 60 or len(objects) > 8
+    axes.set_xticks(np.arange(len(objects)), objects, rotation=30 if crowded else 0, ha="right" if crowded else "center")
 
 
 def outcome_figure(counts: dict[str, dict[str, int]]) -> Figure:
@@ -70,6 +77,7 @@ def outcome_figure(counts: dict[str, dict[str, int]]) -> Figure:
         if values.any():
             axes.bar(objects, values, bottom=bottom, label=outcome, color=OUTCOME_COLOURS[outcome])
             bottom += values
+    _object_ticks(axes, objects)
     axes.set_ylabel("trials")
     axes.yaxis.set_major_locator(MaxNLocator(integer=True))  # trials come whole
     axes.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))

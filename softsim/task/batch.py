@@ -116,6 +116,8 @@ class BatchSummary(ResultFiles):
     trial_rows: tuple[dict[str, str], ...]
     trials_run: int
     trials_resumed: int
+    trials_retried: int = 0
+    """Trials started again because their worker process died."""
 
 
 def wilson_interval(successes: int, trials: int, z: float = WILSON_Z) -> tuple[float, float]:
@@ -146,7 +148,7 @@ def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume:
     make_output_folder(out_dir)
     done = _prepare_output(scenario, out_dir, resume, specs)
     todo = [s for s in specs if s.trial not in done]
-    _run(scenario, todo, out_dir / TRIALS_CSV, workers, observer_factory, progress, len(specs), len(done))
+    retried = _run(scenario, todo, out_dir / TRIALS_CSV, workers, observer_factory, progress, len(specs), len(done))
     rows = _read_rows(out_dir / TRIALS_CSV)
     missing = sorted({s.trial for s in specs} - set(rows))
     if missing:
@@ -155,7 +157,7 @@ def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume:
     write_atomically(out_dir / TRIALS_CSV, csv_text(TrialResult.columns(), ordered).encode())
     objects = summarise(scenario, ordered)
     write_atomically(out_dir / SUMMARY_CSV, csv_text(summary_columns(), [summary_row(o) for o in objects]).encode())
-    return BatchSummary(out_dir, tuple(objects), tuple(ordered), len(todo), len(done))
+    return BatchSummary(out_dir, tuple(objects), tuple(ordered), len(todo), len(done), retried)
 
 
 def _prepare_output(scenario: Scenario, out_dir: Path, resume: bool, specs: list[TrialSpec]) -> dict[int, dict]:
@@ -278,8 +280,10 @@ def read_complete_rows(path: Path, columns: tuple[str, ...], key_columns: tuple[
     return rows
 
 
-def _run(scenario, todo, trials_path: Path, workers: int, factory, progress: bool, total: int, done: int) -> None:
-    """Run the trials, appending each row to trials.csv as it finishes."""
+def _run(scenario, todo, trials_path: Path, workers: int, factory, progress: bool, total: int, done: int) -> int:
+    """Run the trials, appending each row to trials.csv as it finishes; returns how many were
+    started again after their worker died."""
+    retried = 0
     with appending_rows(trials_path, TrialResult.columns(), scenario.name, progress, total, done) as append:
         if workers == 1 or len(todo) <= 1:
             for spec in todo:
@@ -292,7 +296,9 @@ def _run(scenario, todo, trials_path: Path, workers: int, factory, progress: boo
             with LocalExecutor(min(workers, len(todo))) as executor:
                 for outcome in map_with_retries(executor, run_one, jobs):
                     row = trial_row(outcome, todo[outcome.index])
+                    retried += bool(outcome.retry_reason)
                     append(row, f"{row['object']}: {row['outcome']}")
+    return retried
 
 
 @contextmanager

@@ -233,7 +233,7 @@ def run_trial(scenario, spec: TrialSpec, observers=(), plan: ArmPlan | None = No
         record.sim_time_s = timeline.steps * dt
         outcome, reason = checker.outcome()
     except Diverged as error:
-        outcome, reason = "diverged", str(error)
+        outcome, reason = "diverged", error.detail
         record.sim_time_s = error.time_s
     except KeyboardInterrupt:
         outcome, reason = "error", "interrupted"
