@@ -53,8 +53,11 @@ def _model(description: Path, finger: int, segments: int | None, **overrides):
 
 
 def _settings(integrator: str, dt_s: float, substeps: int) -> SolverSettings:
+    """The solver settings of a finger bench, each bad value named as its option."""
     if not (math.isfinite(dt_s) and dt_s > 0):
         raise SoftsimError("must be a time step > 0 s", field_path="--dt")
+    if substeps < 1:  # SolverSettings would say "substeps", not the option
+        raise SoftsimError("must be >= 1", field_path="--substeps")
     return SolverSettings(integrator=integrator, dt_s=dt_s, substeps=substeps)
 
 
@@ -115,8 +118,6 @@ def deflection(description, finger, integrator, dt_s, substeps, segments, out_di
         raise SoftsimError("must be a pressure >= 0 Pa", field_path="--pressure")
     if tip_force_n is not None and not math.isfinite(tip_force_n):
         raise SoftsimError("must be a finite force in N", field_path="--tip-force")
-    if substeps < 1:  # named as the option, where SolverSettings would say "substeps"
-        raise SoftsimError("must be >= 1", field_path="--substeps")
     model = _model(description, finger, segments)
     result = measure(model, _settings(integrator, dt_s, substeps), tip_force_n=tip_force_n or 0.0,
                      pressure_pa=pressure_pa or 0.0)

@@ -128,11 +128,19 @@ def test_deflection_that_settles_gives_no_warning(tmp_path):
     assert "warning" not in result.stderr
 
 
-def test_deflection_names_substeps_as_its_option(tmp_path):
-    result = CliRunner().invoke(cli, ["bench", "deflection", DESCRIPTION, "--tip-force", "1",
-                                      "--substeps", "0", "--out", str(tmp_path)])
+@pytest.mark.parametrize("bench", [["deflection", "--tip-force", "1"], ["frequency"]])
+def test_finger_benches_name_substeps_as_their_option(tmp_path, bench):
+    result = CliRunner().invoke(cli, ["bench", bench[0], DESCRIPTION, *bench[1:], "--substeps", "0",
+                                      "--out", str(tmp_path)])
     assert result.exit_code == 2
     assert result.stderr.strip() == "error: <command line>: --substeps: must be >= 1"
+
+
+def test_finger_benches_name_the_yaml_twin_of_a_xacro_description(tmp_path):
+    xacro = str(Path(DESCRIPTION).with_name("pneunet3.urdf.xacro"))
+    result = CliRunner().invoke(cli, ["bench", "frequency", xacro, "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "(descriptions/pneunet3.yaml is there)" in result.stderr.replace(
+        str(Path(DESCRIPTION).parent.parent) + "/", "")
 
 
 def test_deflection_help_says_it_needs_the_yaml_description():

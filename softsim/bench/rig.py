@@ -107,8 +107,11 @@ def _yaml_description(path: str | Path):
     """The loaded YAML description; a .urdf or .urdf.xacro is refused plainly: a stand is built
     from the description's finger templates, which a compiled URDF no longer holds."""
     if not is_yaml_description(path):
+        stem = Path(path).name.removesuffix(".xacro").removesuffix(".urdf")
+        twin = Path(path).with_name(f"{stem}.yaml")
+        named = f" ({twin} is there)" if twin.is_file() else ""
         raise SoftsimError("the finger benches build their stand from a YAML description's finger "
-                           "templates; give the YAML twin of this description", Location(path))
+                           f"templates; give the YAML twin of this description{named}", Location(path))
     return load_description(path)
 
 
