@@ -164,7 +164,33 @@ def _channel_tag(channel: Channel, index: int, loaded: LoadedDescription) -> Cha
         bending = load_calibration_file(loaded.resolve_path(channel.calibration.file))
     else:
         bending = channel.calibration.bending_map()
+    _check_bends_forward(bending, channel, ("actuation", "channels", index, "calibration"), loaded)
     return ChannelTag(channel.name, channel.max_pressure_pa, channel.lag_s, bending.model, bending.parameters)
+
+
+BACKWARD_TOLERANCE_RAD = 1e-3
+"""How much a map may bend back as pressure rises (round-off of a fit's flat top) before it is refused."""
+
+
+def _check_bends_forward(bending, channel: Channel, where: tuple, loaded: LoadedDescription) -> None:
+    """Refuse a map that, between 0 Pa and the channel's maximum, bends the finger backwards
+    (below 0 rad) or less as pressure rises: a PneuNet channel bends one way, more with more air,
+    and such a map is a fit gone wrong (a polynomial past its data, a sign slip) that would
+    otherwise run silently."""
+    pressures_pa = np.linspace(0.0, channel.max_pressure_pa, 201)
+    angles_rad = np.asarray(bending.tip_angle_rad(pressures_pa), dtype=float)
+    fall_rad = np.maximum.accumulate(angles_rad) - angles_rad  # below the most it reached at less pressure
+    if angles_rad.min() < -BACKWARD_TOLERANCE_RAD:
+        k = int(np.argmin(angles_rad))
+        problem = f"bends the finger backwards: {angles_rad[k]:.3g} rad at {pressures_pa[k]:.4g} Pa"
+    elif fall_rad.max() > BACKWARD_TOLERANCE_RAD:
+        k = int(np.argmax(fall_rad))
+        problem = (f"bends the finger less as pressure rises: {angles_rad[k]:.4g} rad at {pressures_pa[k]:.4g} Pa, "
+                   f"{fall_rad[k]:.3g} rad below its bend at a lower pressure")
+    else:
+        return
+    raise loaded.document.error(where, f"the map {problem}, within 0..max_pressure_pa ({channel.max_pressure_pa:g} Pa) "
+                                "of channel " f"{channel.name!r}: refit it over the whole range, or lower max_pressure_pa")
 
 
 def _check_names_free(parts: ArmParts, loaded: LoadedDescription) -> None:
