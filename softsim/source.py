@@ -24,6 +24,7 @@ from __future__ import annotations
 import datetime
 import io
 import math
+import os
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -143,6 +144,20 @@ class SourceDocument:
               kind: type[SoftsimError] = SoftsimError) -> SoftsimError:
         """A SoftsimError (or the subclass ``kind``) about the field at ``path``, located in this document."""
         return kind(message, self.locate(path, key=key), format_field_path(path) or ROOT_FIELD)
+
+
+def file_stamps(paths) -> tuple:
+    """(path, size, modification time in ns) of each file, None for one that is not there: a
+    cache keyed on these sees a file edited since."""
+    stamps = []
+    for path in paths:
+        try:
+            status = os.stat(path)
+        except OSError:
+            stamps.append((str(path), None))
+            continue
+        stamps.append((str(path), status.st_size, status.st_mtime_ns))
+    return tuple(stamps)
 
 
 def read_text(path: str | Path) -> str:

@@ -239,9 +239,8 @@ def test_run_refuses_a_sweep_folder_plainly(quick, tmp_path):
 
 def test_resume_refuses_rows_made_from_a_description_edited_since(quick, tmp_path):
     """The record names the description by path; its contents (and softsim's code) are in the
-    record's fingerprint line, so rows of the old contents are not mixed with new ones."""
-    from softsim.world.scene import compile_robot
-
+    record's fingerprint line, so rows of the old contents are not mixed with new ones (in this
+    process too: the compiled robot is remembered only while its files are unchanged)."""
     (tmp_path / "calibration").symlink_to(ROOT / "descriptions" / "calibration")
     description = tmp_path / "gripper.yaml"
     description.write_text((ROOT / "descriptions" / "pneunet3.yaml").read_text())
@@ -252,7 +251,6 @@ def test_resume_refuses_rows_made_from_a_description_edited_since(quick, tmp_pat
     assert (out / "scenario.yaml").read_text().startswith("# inputs sha256 ")
     run_batch(scenario, out, workers=1, trials=1, resume=True, progress=False)  # the same inputs: kept
     description.write_text(description.read_text().replace("segments: 10", "segments: 4"))
-    compile_robot.cache_clear()  # a resume is a new process: nothing compiled is remembered
     before = _files(out)
     with pytest.raises(SoftsimError, match="made from other inputs behind the same paths"):
         run_batch(scenario, out, workers=1, trials=1, resume=True, progress=False)

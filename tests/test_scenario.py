@@ -98,3 +98,16 @@ def test_cli_trials_zero_is_refused(tmp_path):
     assert result.exit_code == 2
     assert "--trials: must be at least 1 trial" in result.output
     assert not (tmp_path / "out").exists()
+
+
+def test_a_palm_radius_override_on_a_box_palm_is_refused():
+    """It changed nothing (a box has no radius): refused, where it was silently ignored."""
+    from softsim.world.scene import compile_robot
+
+    scenario = load_scenario(SCENARIOS / "quick.yaml")
+    robot = scenario.robot.model_copy(update={
+        "description": str(SCENARIOS.parent / "descriptions" / "two_finger_dh.yaml"),
+        "overrides": scenario.robot.overrides.model_copy(update={"palm_radius_m": 0.05})})
+    with pytest.raises(SoftsimError, match="box palm") as raised:
+        compile_robot(robot)
+    assert raised.value.field_path == "robot.overrides.palm_radius_m"

@@ -315,12 +315,15 @@ HOME_RAD = (0.0, 0.0, -1.0, 0.0, 1.0, 0.0)
 """Seed of each plan's first IK (elbow up, wrist down), rad: the rest of the plan follows its branch."""
 
 
-@functools.lru_cache(maxsize=4)
 def _kinematics(robot_config, gravity_m_s2: float) -> Kinematics:
-    """A private client for planning (one per process): the robot, for its limits, frames and
-    tip depth, and its arm-only body, which the IK works on."""
+    """A private client for planning (one per process and compiled robot): the robot, for its
+    limits, frames and tip depth, and its arm-only body, which the IK works on."""
+    return _kinematics_of(compile_robot(robot_config), robot_config, gravity_m_s2)
+
+
+@functools.lru_cache(maxsize=4)
+def _kinematics_of(compiled, robot_config, gravity_m_s2: float) -> Kinematics:
     client = connect(robot_config.dt_s, gravity_m_s2)
-    compiled = compile_robot(robot_config)
     robot = load_robot(client, compiled, robot_config.base_xyz_m, robot_config.pad_contact(), visuals=False)
     return Kinematics(robot, load_arm_body(client, compiled, robot_config.base_xyz_m), HOME_RAD)
 
@@ -329,15 +332,16 @@ def plan_for(scenario, object_index: int) -> ArmPlan:
     """The arm plan of an object of the scenario (the same for all its trials: the planner knows
     only the scenario, not the trial's random draws); cached per process, whatever the trial
     count and seed (a batch's ``--trials`` and ``--seed`` reuse the plans made at load)."""
-    return _plan(scenario.model_copy(update={"trials_per_object": 1, "seed": 0}), object_index)
+    from softsim.task.trial import object_spec
+
+    # the robot and the object as compiled and read now (a file edited since is read again)
+    kinematics = _kinematics(scenario.robot, scenario.world.gravity_m_s2)
+    spec = object_spec(scenario.objects[object_index])
+    return _plan(scenario.model_copy(update={"trials_per_object": 1, "seed": 0}), object_index, kinematics, spec)
 
 
 @functools.lru_cache(maxsize=64)
-def _plan(scenario, object_index: int) -> ArmPlan:
-    from softsim.task.trial import object_spec
-
-    kinematics = _kinematics(scenario.robot, scenario.world.gravity_m_s2)
-    spec = object_spec(scenario.objects[object_index])
+def _plan(scenario, object_index: int, kinematics: Kinematics, spec) -> ArmPlan:
     return plan_arm(scenario, kinematics, task_geometry(scenario, object_index, spec, kinematics.robot.tip_depth_m))
 
 

@@ -31,6 +31,7 @@ from softsim.control.arm import ArmController
 from softsim.control.pneumatic import PneumaticController
 from softsim.errors import SoftsimError
 from softsim.physics.guard import Diverged
+from softsim.source import file_stamps
 from softsim.task.observer import TrialInfo, sample_steps
 from softsim.task.planner import ArmPlan, hold, plan_for
 from softsim.task.scenario import dump_scenario
@@ -115,9 +116,14 @@ def _text(value) -> str:
     return str(value)
 
 
-@functools.lru_cache(maxsize=32)
 def object_spec(entry) -> ObjectSpec:
-    """The object an entry names (cached per process; meshes are also cached on disk)."""
+    """The object an entry names (cached per process while its file is unchanged; meshes are
+    also cached on disk)."""
+    return _object_spec(entry, file_stamps([entry.object]))
+
+
+@functools.lru_cache(maxsize=32)
+def _object_spec(entry, stamps: tuple) -> ObjectSpec:
     return resolve_object(entry.object, mass_kg=entry.mass_kg, friction=entry.friction,
                           mesh_scale=entry.mesh_scale, rest_rpy_rad=entry.rest_rpy_rad)
 

@@ -39,7 +39,9 @@ import xml.etree.ElementTree as ET
 from softsim.atomic_file import write_atomically
 from softsim.description.compiler import CompiledModel, compile_description, compile_file, is_yaml_description
 from softsim.description.fixed_frames import CarriedFrame, carried_frames
-from softsim.description.model import CylinderPalm, FingerLayout, check_description, load_description
+from softsim.description.model import (CylinderPalm, FileCalibration, FingerLayout, UrdfArm, check_description,
+                                       load_description)
+from softsim.source import file_stamps
 from softsim.errors import SoftsimError
 from softsim.physics.engine import connect as new_client
 from softsim.quiet_output import STDOUT_FD, silenced
@@ -58,20 +60,39 @@ PYBULLET_MAX_LINKS = 128
 reading its link or joint states fails (``getLinkState failed``)."""
 
 
-@functools.lru_cache(maxsize=8)
+_COMPILE_INPUTS: dict = {}
+"""The files each robot config's last compile read (description, calibration files, arm URDF)."""
+
+
 def compile_robot(robot) -> CompiledModel:
-    """Compile the scenario's description with its overrides (cached per process; pure).
+    """Compile the scenario's description with its overrides (pure; cached per process while the
+    files it read keep their size and modification time, so a description or calibration file
+    edited in a notebook is compiled again, not served stale).
 
     The description is any file ``softsim compile`` takes; the overrides edit a YAML description
     only (a ``.urdf.xacro`` or ``.urdf`` is compiled as it is, so setting one is an error).
     """
+    files = _COMPILE_INPUTS.get(robot, (Path(robot.description),))
+    return _compiled(robot, file_stamps(files))
+
+
+@functools.lru_cache(maxsize=8)
+def _compiled(robot, stamps: tuple) -> CompiledModel:
+    """``compile_robot`` itself; ``stamps`` (of the files it read last time) is part of the key."""
+    model, files = _compile_robot(robot)
+    _COMPILE_INPUTS[robot] = files
+    return model
+
+
+def _compile_robot(robot) -> tuple[CompiledModel, tuple[Path, ...]]:
+    """The compiled robot and the files its compile read."""
     overrides = robot.overrides
     if not is_yaml_description(robot.description):
         given = [name for name, value in overrides if value is not None]
         if given:
             raise SoftsimError(f"{Path(robot.description).name} is compiled as written: overrides apply to a "
                                "YAML description only", field_path=f"robot.overrides.{given[0]}")
-        return compile_file(robot.description)
+        return compile_file(robot.description), (Path(robot.description),)
     loaded = load_description(robot.description)
     description = loaded.description
     gripper = description.gripper
@@ -87,11 +108,24 @@ def compile_robot(robot) -> CompiledModel:
         radius = {} if overrides.finger_radius_m is None else {"radius_m": overrides.finger_radius_m}
         fingers = tuple(f.model_copy(update={**template_update, **radius}) for f in fingers)
     palm = gripper.palm
-    if overrides.palm_radius_m is not None and isinstance(palm, CylinderPalm):
+    if overrides.palm_radius_m is not None:
+        if not isinstance(palm, CylinderPalm):
+            raise SoftsimError(f"{Path(robot.description).name} has a box palm: palm_radius_m sets a cylinder "
+                               "palm's radius", field_path="robot.overrides.palm_radius_m")
         palm = palm.model_copy(update={"radius_m": overrides.palm_radius_m})
     description = description.model_copy(
         update={"gripper": gripper.model_copy(update={"fingers": fingers, "palm": palm})})
-    return compile_description(check_description(description, loaded.document))
+    return compile_description(check_description(description, loaded.document)), _files_read(loaded)
+
+
+def _files_read(loaded) -> tuple[Path, ...]:
+    """The files compiling a YAML description reads: itself, its calibration files, its arm URDF."""
+    files = [loaded.document.path]
+    files += [loaded.resolve_path(channel.calibration.file) for channel in loaded.description.actuation.channels
+              if isinstance(channel.calibration, FileCalibration)]
+    if isinstance(loaded.description.arm, UrdfArm):
+        files.append(loaded.resolve_path(loaded.description.arm.path))
+    return tuple(files)
 
 
 @functools.lru_cache(maxsize=8)
