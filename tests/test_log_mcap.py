@@ -26,6 +26,7 @@ from mcap_protobuf.decoder import DecoderFactory
 
 import softsim
 from softsim.description.compiler import compile_file, write_urdf
+from softsim.errors import SoftsimError
 from softsim.log import body_frames as bf
 from softsim.log import mcap_log
 from softsim.log import protobuf_wire as wire
@@ -412,3 +413,21 @@ def test_a_torn_file_yields_its_whole_records(logged_trial):
     assert not log.complete
     assert 0 < len(log.time_s) < len(expected)
     assert np.allclose(log.time_s, read_trial_log(logger.path).time_s[: len(log.time_s)])
+
+
+@pytest.mark.parametrize("name, content", [("trial.py", b"print('not a log')\n"), ("x.mcap", b"")])
+def test_a_file_that_is_not_mcap_is_an_error_at_the_file(tmp_path, name, content):
+    path = tmp_path / name
+    path.write_bytes(content)
+    with pytest.raises(SoftsimError, match="not an MCAP file") as error:
+        read_trial_log(path)
+    assert error.value.location.file == path
+
+
+def test_efforts_of_an_unknown_joint_names_it_and_known_joints(logged_trial):
+    _, logger, _, _ = logged_trial
+    log = read_trial_log(logger.path)
+    with pytest.raises(SoftsimError, match="f9_s0_bend") as error:
+        log.efforts_of(["f9_s0_bend"])
+    assert log.joint_names[0] in str(error.value)
+    assert str(logger.path) in str(error.value)

@@ -23,6 +23,7 @@ from softsim.log.colour_scale import METADATA_NAME as COLOUR_SCALE_METADATA
 from softsim.log.colour_scale import ColourScale
 
 _READ_TOPICS = ("/joint_states", "/pressure", "/events")
+_MCAP_MAGIC = b"\x89MCAP0\r\n"  # the 8 bytes every MCAP file starts with
 
 
 @dataclass
@@ -65,6 +66,11 @@ class TrialLog:
     def efforts_of(self, names) -> np.ndarray:
         """Effort columns (samples x joints) of the named joints, N m (N for stretch)."""
         column = {name: i for i, name in enumerate(self.joint_names)}
+        unknown = [name for name in names if name not in column]
+        if unknown:
+            known = f"e.g. {', '.join(self.joint_names[:4])}" if self.joint_names else "none"
+            raise SoftsimError(f"unknown joint(s) {', '.join(unknown)}: the log has "
+                               f"{len(self.joint_names)} joints ({known})", Location(self.path))
         return self.joint_effort[:, [column[name] for name in names]]
 
 
@@ -82,6 +88,11 @@ def read_trial_log(path: str | Path) -> TrialLog:
     complete = False
     try:
         with open(path, "rb") as stream:
+            # Checked here because the stream reader's bad-magic error would pass for a torn tail.
+            if stream.read(len(_MCAP_MAGIC)) != _MCAP_MAGIC:
+                raise SoftsimError("not an MCAP file (it does not start with the MCAP magic bytes)",
+                                   Location(path))
+            stream.seek(0)
             try:
                 for record in StreamReader(stream).records:
                     if isinstance(record, Schema):
