@@ -296,3 +296,19 @@ def _children(pid: int) -> list[int]:
         if fields.get("PPid", "").strip() == str(pid):
             children.append(int(status.parent.name))
     return children
+
+
+@pytest.mark.parametrize("change, field, message", [
+    (lambda s: {"task": s.task.model_copy(update={"pressure_pa": 90000.0})}, "task.pressure_pa", "above the maximum"),
+    (lambda s: {"robot": s.robot.model_copy(update={"overrides": s.robot.overrides.model_copy(update={"segments": 0})})},
+     "robot.overrides.segments", "must be >= 1"),
+    (lambda s: {"robot": s.robot.model_copy(update={"dt_s": 0.5})}, "robot.dt_s", "must be <= 0.02"),
+])
+def test_a_scenario_changed_in_python_gets_the_checks_a_file_gets(quick, tmp_path, change, field, message):
+    """model_copy validates nothing: the batch checks the scenario before its first trial, and
+    writes nothing for one a file would refuse (a pressure above the channel's was clamped)."""
+    changed = quick.model_copy(update=change(quick))
+    with pytest.raises(SoftsimError, match=message) as raised:
+        run_batch(changed, tmp_path / "out", trials=1, progress=False)
+    assert raised.value.field_path == field
+    assert not (tmp_path / "out").exists()

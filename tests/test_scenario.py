@@ -111,3 +111,24 @@ def test_a_palm_radius_override_on_a_box_palm_is_refused():
     with pytest.raises(SoftsimError, match="box palm") as raised:
         compile_robot(robot)
     assert raised.value.field_path == "robot.overrides.palm_radius_m"
+
+
+def test_rk4_tolerance_takes_inf_as_the_docs_offer_and_refuses_nan(tmp_path):
+    text = (SCENARIOS / "quick.yaml").read_text().replace(
+        "  description: ../descriptions/pneunet3.yaml",
+        f"  description: {SCENARIOS.parent / 'descriptions' / 'pneunet3.yaml'}\n  integrator: rk4\n"
+        "  rk4_tolerance_rad: VALUE")
+    (tmp_path / "inf.yaml").write_text(text.replace("VALUE", ".inf"))
+    scenario = load_scenario(tmp_path / "inf.yaml")
+    assert scenario.robot.rk4_tolerance_rad == float("inf")
+    assert load_scenario_text(dump_scenario(scenario), tmp_path).robot.rk4_tolerance_rad == float("inf")
+    (tmp_path / "nan.yaml").write_text(text.replace("VALUE", ".nan"))
+    with pytest.raises(SoftsimError, match="robot.rk4_tolerance_rad: must be > 0"):
+        load_scenario(tmp_path / "nan.yaml")
+
+
+def load_scenario_text(text: str, folder: Path):
+    """A scenario from YAML text, through a file as a user would give it."""
+    path = folder / "written.yaml"
+    path.write_text(text)
+    return load_scenario(path)

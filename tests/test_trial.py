@@ -226,3 +226,12 @@ def test_a_description_with_too_many_links_is_refused_at_the_scenario_s_descript
     line = next(i for i, row in enumerate(text.splitlines(), start=1) if "description: fine.yaml" in row)
     assert f"scenario.yaml:{line}:" in result.output and "robot.description:" in result.output
     assert "129 links" in result.output and "overrides" not in result.output
+
+
+def test_a_trial_naming_an_object_the_scenario_has_not_is_a_clear_error():
+    from softsim.errors import SoftsimError
+    from softsim.task.scenario import load_scenario
+    from softsim.task.trial import TrialSpec, run_trial
+
+    with pytest.raises(SoftsimError, match="names object 9, and the scenario has 5"):
+        run_trial(load_scenario(QUICK), TrialSpec(trial=9, object_index=9, object_name="x", seed=1))

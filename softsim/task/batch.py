@@ -41,7 +41,7 @@ from softsim.task.fingerprint import PREFIX as FINGERPRINT_PREFIX
 from softsim.task.fingerprint import fingerprint_line
 from softsim.task.observer import TrialInfo
 from softsim.task.planner import ArmPlan, plan_for
-from softsim.task.scenario import Scenario, dump_scenario, with_overrides
+from softsim.task.scenario import Scenario, check_scenario, dump_scenario, with_overrides
 from softsim.task.trial import OUTCOMES, TrialResult, TrialSpec, run_trial, trial_info
 from softsim.task.workers import JobOutcome, LocalExecutor, WorkerDied, map_with_retries
 
@@ -143,6 +143,7 @@ def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume:
     if workers < 1:
         raise SoftsimError(f"must be >= 1 (got {workers})", field_path="--workers")
     scenario = with_overrides(scenario, trials, seed)
+    check_scenario(scenario)  # cheap for a loaded scenario (its robot and plans are remembered)
     specs = expand_trials(scenario)
     out_dir = Path(out_dir)
     make_output_folder(out_dir)

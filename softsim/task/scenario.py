@@ -72,7 +72,7 @@ class RobotConfig(StrictModel):
         1, ge=1, le=64, description="pybullet steps per step (explicit schemes); rk4: its least substeps."
     )
     rk4_tolerance_rad: float = Field(
-        SolverSettings.rk4_tolerance_rad, gt=0,
+        SolverSettings.rk4_tolerance_rad, gt=0, allow_inf_nan=True,  # .inf is a setting here (NaN fails gt)
         description="rk4: local error per step (rad) its step doubling holds; .inf keeps substeps fixed.",
     )
     solver_iterations: int = Field(
@@ -289,6 +289,26 @@ def load_scenario(path: str | Path) -> Scenario:
     scenario = _resolve(scenario, document)
     check_with_robot(scenario, document)
     return scenario
+
+
+PYTHON_SCENARIO = Path("<scenario built in Python>")
+"""Where errors about a scenario made or changed in Python (not read from a file) are located."""
+
+
+def check_fields(scenario: Scenario) -> SourceDocument:
+    """Validate a scenario made or changed in Python (``model_copy`` validates nothing: a
+    segments override of 0 reached the compiler as a division by zero) and return it as a
+    document to locate further errors in; its errors name the field, with no file."""
+    document = SourceDocument(PYTHON_SCENARIO, scenario.model_dump(), value_marks={(): (None, None)})
+    validate(Scenario, document)
+    return document
+
+
+def check_scenario(scenario: Scenario) -> None:
+    """Every check ``load_scenario`` makes, for a scenario made or changed in Python: its fields,
+    then the checks that need the robot (pressures within the channels, reach). A batch runs it
+    before its first trial, so a model_copy'd scenario cannot run trials a file would refuse."""
+    check_with_robot(scenario, check_fields(scenario))
 
 
 def check_with_robot(scenario: Scenario, document: SourceDocument) -> None:

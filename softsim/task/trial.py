@@ -29,12 +29,12 @@ import pybullet as p
 
 from softsim.control.arm import ArmController
 from softsim.control.pneumatic import PneumaticController
-from softsim.errors import SoftsimError
+from softsim.errors import Location, SoftsimError
 from softsim.physics.guard import Diverged
 from softsim.source import file_stamps
 from softsim.task.observer import TrialInfo, sample_steps
 from softsim.task.planner import ArmPlan, hold, plan_for
-from softsim.task.scenario import dump_scenario
+from softsim.task.scenario import PYTHON_SCENARIO, check_fields, dump_scenario
 from softsim.world.objects import ObjectSpec, collision_hull, object_pose, resolve_object
 from softsim.world.scene import build_scene, stop_belt
 
@@ -180,6 +180,11 @@ def run_trial(scenario, spec: TrialSpec, observers=(), plan: ArmPlan | None = No
     a ``finally``, also on divergence, error or KeyboardInterrupt.
     """
     wall_start = time.perf_counter()
+    check_fields(scenario)  # not the robot checks: a worker must not plan again
+    if not 0 <= spec.object_index < len(scenario.objects):
+        raise SoftsimError(f"trial {spec.trial} names object {spec.object_index}, and the scenario has "
+                           f"{len(scenario.objects)} (0..{len(scenario.objects) - 1})", Location(PYTHON_SCENARIO),
+                           "object_index")
     entry = scenario.objects[spec.object_index]
     rng = np.random.default_rng(spec.seed)
     dt = scenario.robot.dt_s
