@@ -2,25 +2,13 @@
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 
 import click
 
 from softsim.task.batch import run_batch
-from softsim.task.observer import TrialInfo
 from softsim.task.scenario import load_scenario, with_overrides
 from softsim.task.trial import OUTCOMES
-
-
-def mcap_observers(logs_dir: Path, sample_period_s: float, first_trials: int | None, info: TrialInfo) -> list:
-    """An MCAP logger for the trials the scenario asks to log (top level: workers pickle it)."""
-    from softsim.log.mcap_log import McapTrialLogger
-
-    if first_trials is not None and info.trial >= first_trials:
-        return []
-    logs_dir.mkdir(parents=True, exist_ok=True)
-    return [McapTrialLogger(logs_dir / f"{info.trial}.mcap", sample_period_s)]
 
 
 @click.command("run")
@@ -46,13 +34,7 @@ def run(scenario_path: Path, trials: int | None, seed: int | None, workers: int,
     """
     scenario = with_overrides(load_scenario(scenario_path), trials, seed)
     out_dir = out_dir or Path("results") / scenario.name
-    factory = None
-    logging = scenario.logging
-    if not no_log and logging.mcap_trials != 0:
-        first = None if logging.mcap_trials == "all" else logging.mcap_trials
-        factory = functools.partial(mcap_observers, out_dir / "logs", 1.0 / logging.sample_rate_hz, first)
-    summary = run_batch(scenario, out_dir, workers=workers, resume=resume, observer_factory=factory,
-                        progress=not no_progress)
+    summary = run_batch(scenario, out_dir, workers=workers, resume=resume, progress=not no_progress, logs=not no_log)
     for row in summary.objects:
         failures = ", ".join(f"{getattr(row, name)} {name}" for name in OUTCOMES[1:] if getattr(row, name))
         click.echo(f"{row.object:>16}: {row.successes}/{row.trials} success "

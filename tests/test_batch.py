@@ -312,3 +312,23 @@ def test_a_scenario_changed_in_python_gets_the_checks_a_file_gets(quick, tmp_pat
         run_batch(changed, tmp_path / "out", trials=1, progress=False)
     assert raised.value.field_path == field
     assert not (tmp_path / "out").exists()
+
+
+def test_a_batch_from_python_logs_the_trials_its_scenario_asks_for(quick, tmp_path):
+    from softsim.task.scenario import LoggingConfig
+
+    logged = quick.model_copy(update={"objects": quick.objects[:1], "logging": LoggingConfig(mcap_trials=1)})
+    run_batch(logged, tmp_path / "on", trials=2, progress=False)
+    assert sorted(p.name for p in (tmp_path / "on" / "logs").iterdir()) == ["0.mcap"]
+    run_batch(logged, tmp_path / "off", trials=2, progress=False, logs=False)
+    assert not (tmp_path / "off" / "logs").exists()
+
+
+def test_a_batch_called_again_inside_a_worker_says_to_guard_the_script(tmp_path):
+    """A script without the __main__ guard runs its batch again in every spawned worker."""
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "from softsim.task.batch import run_batch\nfrom softsim.task.scenario import load_scenario\n"
+        f"run_batch(load_scenario({str(QUICK)!r}), {str(tmp_path / 'out')!r}, workers=2, trials=1, progress=False)\n")
+    result = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=600)
+    assert "put the script's batch under if __name__" in result.stderr

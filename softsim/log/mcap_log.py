@@ -39,6 +39,8 @@ summary and closes the file.
 
 from __future__ import annotations
 
+import functools
+
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -494,3 +496,21 @@ def _pose(position, orientation) -> fm.Pose:
 
 def _colour(rgba) -> fm.Color:
     return fm.Color(r=float(rgba[0]), g=float(rgba[1]), b=float(rgba[2]), a=float(rgba[3]))
+
+
+def scenario_loggers(scenario, logs_dir: Path):
+    """The observer factory that logs the trials ``scenario.logging`` asks for into ``logs_dir``
+    (``<trial>.mcap``), or None when it asks for none: what a batch uses unless told otherwise."""
+    logging = scenario.logging
+    if logging.mcap_trials == 0:
+        return None
+    first = None if logging.mcap_trials == "all" else logging.mcap_trials
+    return functools.partial(_trial_loggers, Path(logs_dir), 1.0 / logging.sample_rate_hz, first)
+
+
+def _trial_loggers(logs_dir: Path, sample_period_s: float, first_trials: int | None, info: TrialInfo) -> list:
+    """An MCAP logger for a trial the scenario asks to log (top level: workers pickle it)."""
+    if first_trials is not None and info.trial >= first_trials:
+        return []
+    logs_dir.mkdir(parents=True, exist_ok=True)
+    return [McapTrialLogger(logs_dir / f"{info.trial}.mcap", sample_period_s)]

@@ -25,6 +25,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import multiprocessing
 import statistics
 import sys
 from collections.abc import Callable
@@ -133,17 +134,27 @@ def wilson_interval(successes: int, trials: int, z: float = WILSON_Z) -> tuple[f
 
 def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume: bool = False,
               observer_factory: ObserverFactory | None = None, progress: bool = True,
-              trials: int | None = None, seed: int | None = None) -> BatchSummary:
+              trials: int | None = None, seed: int | None = None, logs: bool = True) -> BatchSummary:
     """Run every trial of the scenario (or the missing ones with ``resume``) and write the tables.
 
     ``observer_factory(info)`` is called in the worker process for each trial and returns its
-    observers (it must be picklable: a top-level function or a functools.partial of one).
-    ``progress`` shows a progress bar on stderr.
+    observers (it must be picklable: a top-level function or a functools.partial of one);
+    without one, the trials ``scenario.logging`` asks for are logged to ``out_dir/logs`` unless
+    ``logs`` is False (``softsim run --no-log``). ``progress`` shows a progress bar on stderr.
+    With ``workers`` above 1, call it from under ``if __name__ == "__main__":`` in a script: the
+    workers are spawned processes that import the script again.
     """
+    if _in_a_worker():
+        raise SoftsimError("run_batch was called in a worker process: put the script's batch under "
+                           "if __name__ == \"__main__\": (workers import the script again)", field_path="workers")
     if workers < 1:
         raise SoftsimError(f"must be >= 1 (got {workers})", field_path="--workers")
     scenario = with_overrides(scenario, trials, seed)
     check_scenario(scenario)  # cheap for a loaded scenario (its robot and plans are remembered)
+    if observer_factory is None and logs:
+        from softsim.log.mcap_log import scenario_loggers  # foxglove's schemas only where a batch logs
+
+        observer_factory = scenario_loggers(scenario, Path(out_dir) / "logs")
     specs = expand_trials(scenario)
     out_dir = Path(out_dir)
     make_output_folder(out_dir)
@@ -159,6 +170,14 @@ def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume:
     objects = summarise(scenario, ordered)
     write_atomically(out_dir / SUMMARY_CSV, csv_text(summary_columns(), [summary_row(o) for o in objects]).encode())
     return BatchSummary(out_dir, tuple(objects), tuple(ordered), len(todo), len(done), retried)
+
+
+def _in_a_worker() -> bool:
+    """Whether this is a spawned worker process, or one still importing the script that started
+    it (spawn runs the script again there: an unguarded script's batch would start its own
+    workers; ``_inheriting`` is the flag multiprocessing itself checks for that)."""
+    process = multiprocessing.current_process()
+    return multiprocessing.parent_process() is not None or getattr(process, "_inheriting", False)
 
 
 def _prepare_output(scenario: Scenario, out_dir: Path, resume: bool, specs: list[TrialSpec]) -> dict[int, dict]:
