@@ -50,8 +50,7 @@ class Deflection:
 
 
 def deflection(model: FingerModel, settings: SolverSettings, tip_force_n: float = 0.0,
-               pressure_pa: float = 0.0, max_time_s: float = 40.0,
-               speed_tol_rad_s: float = 1e-5) -> Deflection:
+               pressure_pa: float = 0.0, max_time_s: float = 40.0) -> Deflection:
     """Load the finger by a tip force (N, +y) or bend it by pressure (Pa), and wait for rest
     (at most ``max_time_s`` of simulated time; ``settle_time_s`` None if it never came to rest).
 
@@ -69,7 +68,7 @@ def deflection(model: FingerModel, settings: SolverSettings, tip_force_n: float 
         rig.set_tip_force(tip_force_n)
         rig.solver.channels.set_pressure([pressure_pa])
         start = time.perf_counter()
-        settle = rig.settle(max_time_s, speed_tol_rad_s)
+        settle = rig.settle(max_time_s)
         wall = time.perf_counter() - start
         tip = rig.tip_position_m()
         angle = rig.tip_angle_rad()

@@ -35,7 +35,7 @@ from scipy.integrate import cumulative_trapezoid, solve_bvp
 from scipy.spatial.transform import Rotation
 
 from softsim.bench.measurements import deflection
-from softsim.bench.rig import FingerModel, FingerRig
+from softsim.bench.rig import FingerModel, FingerRig, RestDetector
 from softsim.description.soft_tags import read_soft_tags
 from softsim.physics import references
 from softsim.quiet_output import STDOUT_FD, silenced
@@ -289,14 +289,14 @@ class _MujocoFinger:
             step(model, data)
         return bool(np.all(np.isfinite(data.qvel)) and np.max(np.abs(data.qvel)) < MAX_SPEED_RAD_S)
 
-    def settle(self, max_time_s: float, speed_tol_rad_s: float = 1e-5) -> bool:
-        """Step until every joint has been slower than the tolerance for 50 ms."""
+    def settle(self, max_time_s: float, period_s: float) -> bool:
+        """Step until the chain is at rest (softsim's own :class:`RestDetector`, over ``period_s``,
+        the chain's slowest period)."""
         step, model, data = self._mujoco.mj_step, self.model, self.data
-        calm = 0
+        rest = RestDetector(data.qpos, model.opt.timestep, period_s)
         for _ in range(round(max_time_s / model.opt.timestep)):
             step(model, data)
-            calm = calm + 1 if np.max(np.abs(data.qvel)) < speed_tol_rad_s else 0
-            if calm * model.opt.timestep >= 0.05:
+            if rest.still(data.qpos):
                 return True
         return False
 
@@ -318,7 +318,9 @@ def mujoco_peer(model: FingerModel, config: PeerConfig) -> PeerResult:
                           math.nan, math.nan, math.nan, math.nan, "diverged at every step tried")
     dt = config.base_dt_s / substeps
     finger = _MujocoFinger(model, dt, force)
-    settled = finger.settle(config.settle_max_s)
+    period_s = 1.0 / references.cantilever_frequency_hz(model.bending_stiffness_nm2, model.mass_per_length_kg_m,
+                                                        model.length_m)
+    settled = finger.settle(config.settle_max_s, period_s)
     error = _error_percent(model, finger.tip_position_m(), elastica_tip_m(model, force))
     timed = _MujocoFinger(model, dt, force)
     start = time.perf_counter()

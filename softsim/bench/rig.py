@@ -8,6 +8,7 @@ pressure, and hold the solver to the analytic references.
 
 from __future__ import annotations
 
+import collections
 import math
 import os
 import tempfile
@@ -213,17 +214,48 @@ class FingerRig:
         for _ in range(max(1, round(duration_s / self.solver.settings.dt_s))):
             self.solver.step()
 
-    def settle(self, max_time_s: float = 30.0, speed_tol_rad_s: float = 1e-5) -> float | None:
-        """Step until every soft joint is slower than ``speed_tol_rad_s``; the time it took.
-
-        Returns None if the finger is still moving after ``max_time_s``.
-        """
+    def settle(self, max_time_s: float = 30.0) -> float | None:
+        """Step until the finger is at rest (:class:`RestDetector`, over a period of its slowest
+        mode as modelled); the time it took, or None if it still moves after ``max_time_s``."""
         start = self.solver.time_s
         dt = self.solver.settings.dt_s
-        calm_steps = 0
+        slowest_hz = float(np.min(self.solver.first_frequency_hz))  # per finger
+        rest = RestDetector(self.solver.q, dt, 1.0 / slowest_hz)
         while self.solver.time_s - start < max_time_s:
             self.solver.step()
-            calm_steps = calm_steps + 1 if np.max(np.abs(self.solver.v)) < speed_tol_rad_s else 0
-            if calm_steps * dt >= 0.05:  # at rest for 50 ms, not a turning point
+            if rest.still(self.solver.q):
                 return self.solver.time_s - start
         return None
+
+
+REST_FRACTION = 1e-6
+"""How far a chain may still move over a window, as a fraction of how far it moved from its
+start, and be at rest (a damped mode at ratio 0.1 then lies within about 2e-6 of its rest)."""
+REST_FLOOR_RAD = 1e-12
+"""Absolute floor of that bound (rad): a chain that does not move at all is at rest."""
+
+
+class RestDetector:
+    """Decides when a chain has come to rest: over the last window, one period of its slowest
+    mode (at least 50 ms and 4 steps), no joint moved more than :data:`REST_FRACTION` of the
+    chain's largest move from its start.
+
+    Relative, over a whole period: an absolute speed bound (1e-5 rad/s for 50 ms, before) called
+    a tiny load's finger settled at 93 % of its deflection, and a coarse step's turning point
+    settled too.
+    """
+
+    def __init__(self, q_start: np.ndarray, dt_s: float, period_s: float):
+        self.q_start = np.array(q_start, dtype=float)
+        self.window = max(4, math.ceil(max(0.05, period_s) / dt_s))
+        self.history: collections.deque = collections.deque(maxlen=self.window + 1)
+
+    def still(self, q: np.ndarray) -> bool:
+        """Record this step's joint positions; whether the chain is at rest now."""
+        q = np.array(q, dtype=float)
+        self.history.append(q)
+        if len(self.history) <= self.window:
+            return False
+        moved = float(np.max(np.abs(q - self.q_start)))
+        change = float(np.max(np.abs(q - self.history[0])))
+        return change <= REST_FRACTION * moved + REST_FLOOR_RAD

@@ -35,6 +35,16 @@ def test_tip_load_matches_elastica_within_one_percent(finger, alpha):
     assert DEFAULT.dt_s == pytest.approx(1 / 240) and finger.spec.segments == 10
 
 
+@pytest.mark.parametrize("alpha", [2e-6, 2e-3])
+def test_a_light_tip_load_settles_where_the_chain_itself_rests(finger, alpha):
+    """The rest test is relative to how far the finger moved: under a load 1e-5 of the statics
+    test's, it stopped at 93 % of the deflection when it asked for an absolute 1e-5 rad/s."""
+    force = alpha * finger.bending_stiffness_nm2 / finger.length_m**2
+    result = deflection(finger, DEFAULT, tip_force_n=force)
+    exact = references.chain_statics_tip(alpha, finger.spec.segments)   # the discrete chain, unit length
+    assert result.tip_position_m[1] == pytest.approx(exact.y_m[-1] * finger.length_m, rel=1e-4)
+
+
 def test_tip_error_falls_as_one_over_n_squared():
     """The discretisation error of the simulated tip, with rk4 (true dynamics, settles fast).
 
@@ -48,9 +58,7 @@ def test_tip_error_falls_as_one_over_n_squared():
     for n in segments:
         model = finger_model(DESCRIPTION, overrides=FingerOverrides(segments=n))
         force = alpha * model.bending_stiffness_nm2 / model.length_m**2
-        # at rest to 1e-4 rad/s: a residual swing of 2e-6 rad, far below the 2e-5 m error at N=20
-        result = deflection(model, SolverSettings(integrator="rk4"), tip_force_n=force,
-                            speed_tol_rad_s=1e-4)
+        result = deflection(model, SolverSettings(integrator="rk4"), tip_force_n=force)
         errors.append(result.tip_error_m)
     slope = np.polyfit(np.log(segments), np.log(errors), 1)[0]
     assert -2.3 < slope < -1.7, (errors, slope)
