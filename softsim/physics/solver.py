@@ -12,11 +12,14 @@ how they are integrated. Integrators (``SolverSettings.integrator``):
   force. Statics are exact (inertia does not enter them); dynamics are slowed (the first
   bending frequency falls, stated by ``first_frequency_hz`` against the chain's own
   ``true_first_frequency_hz``).
-- ``implicit``: linearly implicit Euler in the solver's own system, (M + h C + h^2 K) dv = h f,
-  contact-aware: each contact of a finger link (from the last step's collision query, its
-  distance corrected by h Jn v) is a penalty row along its normal inside that solve, with an
-  active set that drops pulling rows; pybullet is handed the torque landing it on the result.
-  First order, and it damps real motion. Stable over the stability grid but for the undamped
+- ``implicit``: linearly implicit in the solver's own system, (M + h C + h^2 K) dv = h f(q, v),
+  q then advanced with the new velocity: the springs and dampers are taken implicitly in the
+  velocity update, without backward Euler's h K v term, so the step adds no numerical damping
+  (an undamped chain rings at constant amplitude) and runs the springs softened to
+  K / (1 + h^2 K / M) (the first mode 2 % slow at 1/240 s). Contact-aware: each contact of a
+  finger link (from the last step's collision query, its distance corrected by h Jn v) is a
+  penalty row along its normal inside that solve, with an active set that drops pulling rows;
+  pybullet is handed the torque landing it on the result. First order. Stable over the stability grid but for the undamped
   finger's full-pressure swing, and in most contacts, though not all: it diverged in one of
   five cylinder wraps, and its contact force is 12-21 % off in most (docs/solver.md). Since the
   solver carries the normal load, pybullet's friction sees only part of it (DESIGN.md section
@@ -478,7 +481,8 @@ class SoftJointSolver:
     # --- implicit ------------------------------------------------------------------------------
 
     def _implicit_torque(self, rest) -> np.ndarray:
-        """Linearly implicit Euler with contact penalty rows; the torque landing pybullet on it."""
+        """The implicit velocity update with contact penalty rows (module docstring: no h K v
+        term, so no numerical damping); the torque landing pybullet on it."""
         h = self.physics_dt_s
         full_q, full_v = self._full_state()
         mass, bias = self._mass_and_bias(full_q, full_v, self._soft_columns)
