@@ -58,6 +58,19 @@ def test_a_field_inside_a_swept_field_is_refused(tmp_path):
     assert "parameters[1].path: 'world.box.position_m[0]' overlaps parameters[0]" in _refused(path)
 
 
+@pytest.mark.parametrize("column", ["success_rate", "ci_low", "trials", "outcome"])
+def test_a_column_named_like_one_of_the_sweep_s_tables_is_refused(tmp_path, column):
+    """summary.csv's own success_rate overwrote the swept value in its column."""
+    path = _sweep_file(tmp_path, f"  - {{path: task.pressure_pa, column: {column}, values: [30000]}}\n")
+    assert f"column {column!r} is a column of the sweep's tables already" in _refused(path)
+
+
+def test_a_value_given_twice_is_refused_at_the_second(tmp_path):
+    path = _sweep_file(tmp_path, "  - {path: task.pressure_pa, values: [30000, 40000, 30000]}\n")
+    assert _refused(path).startswith(f"{path}:4:")
+    assert "parameters[0].values[2]: 30000 is given twice" in _refused(path)
+
+
 def test_one_column_name_twice_is_refused(tmp_path):
     path = _sweep_file(tmp_path, "  - {path: task.pressure_pa, column: x, values: [40000]}\n"
                                  "  - {path: 'objects[0].friction', column: x, values: [0.5]}\n")

@@ -43,12 +43,15 @@ from softsim.source import (
 )
 from softsim.sweep.points import Point, PointTask, description_file
 from softsim.task.scenario import OVERRIDDEN_FIELDS, DescriptionOverrides, Scenario, check_with_robot, load_scenario
+from softsim.task.batch import summary_columns
 from softsim.task.trial import TrialResult
 
 DESCRIPTION_PREFIX = "description"
 _PATH_PATTERN = re.compile(r"^[A-Za-z_]\w*(\[\d+\])*(\.[A-Za-z_]\w*(\[\d+\])*)*$")
 _PART_PATTERN = re.compile(r"[A-Za-z_]\w*|\[\d+\]")
-RESERVED_COLUMNS = ("point", "attempts", "retry_reason", *TrialResult.columns())
+RESERVED_COLUMNS = ("point", "attempts", "retry_reason", *TrialResult.columns(), *summary_columns())
+"""Columns a sweep's trials.csv or summary.csv already has: a parameter named like one would
+overwrite it (a parameter column success_rate showed the rate, not the pressure swept)."""
 RANGE_EPSILON = 1e-9
 """Relative slack for ``stop`` to count as reached by ``start + k step``."""
 MAX_POINTS = 10_000
@@ -235,9 +238,22 @@ def _parameter(index: int, entry: ParameterSpec, document: SourceDocument, base_
     _check_exists(field_path, data, entry.path, document, where, target)
     column = entry.column or entry.path
     if column in RESERVED_COLUMNS:
-        raise document.error(("parameters", index), f"column {column!r} is a trial column; give the parameter another column name")
+        raise document.error(("parameters", index), f"column {column!r} is a column of the sweep's tables already; "
+                             "give the parameter another column name")
     values = entry.values if entry.values is not None else entry.range.values()
+    _check_distinct_values(values, document, index)
     return Parameter(entry.path, column, target, field_path, tuple(values))
+
+
+def _check_distinct_values(values, document: SourceDocument, index: int) -> None:
+    """Refuse a value given twice: its points would run the same trials twice and share one
+    label (1, 1.0 and true are the same value to Python)."""
+    seen = []
+    for position, value in enumerate(values):
+        if value in seen:
+            raise document.error(("parameters", index, "values", position),
+                                 f"{value!r} is given twice; each value makes its own point")
+        seen.append(value)
 
 
 def _check_exists(field_path: FieldPath, data: Any, text: str, document: SourceDocument, where,
