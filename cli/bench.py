@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from softsim.atomic_file import check_output_folder
 from softsim.bench.speed import SpeedBenchConfig
 from softsim.bench.stability import MAX_RK4_SUBSTEPS
 from softsim.errors import SoftsimError
@@ -34,14 +35,20 @@ def finger_options(command):
                      help="pybullet steps per step (explicit schemes); least RK4 substeps (rk4)."),
         click.option("--segments", type=int, default=None,
                      help="Override the finger's segment count."),
-        click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-                     default=DEFAULT_OUT, show_default=True, help="Folder for the CSV and PNG."),
+        out_option("the CSV and PNG"),
         click.option("--json", "as_json", is_flag=True,
                      help="Print exactly one JSON object on stdout (the table goes to stderr)."),
     ]
     for option in reversed(options):
         command = option(command)
     return command
+
+
+def out_option(what: str):
+    """The --out option of a bench, checked before any work (a file where the folder would be)."""
+    return click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUT,
+                        show_default=True, help=f"Folder for {what}.",
+                        callback=lambda ctx, param, value: check_output_folder(value))
 
 
 def _model(description: Path, finger: int, segments: int | None, **overrides):
@@ -52,12 +59,25 @@ def _model(description: Path, finger: int, segments: int | None, **overrides):
     return finger_model(description, finger, FingerOverrides(segments=segments, **overrides))
 
 
-def _settings(integrator: str, dt_s: float, substeps: int) -> SolverSettings:
-    """The solver settings of a finger bench, each bad value named as its option."""
+DEFLECTION_MAX_S = 40.0
+"""How long a deflection waits for the finger to come to rest (simulated s)."""
+MAX_BENCH_STEPS = 5_000_000
+"""Most pybullet steps one finger bench may take (about 5 min at the finger's 17k steps/s): a
+tiny --dt or a huge --duration is a typo more often than a plan, and it ran without an end in sight."""
+
+
+def _settings(integrator: str, dt_s: float, substeps: int, duration_s: float) -> SolverSettings:
+    """The solver settings of a finger bench running up to ``duration_s`` of simulated time,
+    each bad value named as its option."""
     if not (math.isfinite(dt_s) and dt_s > 0):
         raise SoftsimError("must be a time step > 0 s", field_path="--dt")
     if substeps < 1:  # SolverSettings would say "substeps", not the option
         raise SoftsimError("must be >= 1", field_path="--substeps")
+    steps = duration_s / dt_s * substeps
+    if steps > MAX_BENCH_STEPS:
+        raise SoftsimError(f"{duration_s:g} s at {dt_s:g} s x {substeps} substeps is {steps:.3g} pybullet steps; "
+                           f"a bench takes at most {MAX_BENCH_STEPS:.0e}: a larger --dt, fewer --substeps or a "
+                           "shorter run", field_path="--dt")
     return SolverSettings(integrator=integrator, dt_s=dt_s, substeps=substeps)
 
 
@@ -119,8 +139,8 @@ def deflection(description, finger, integrator, dt_s, substeps, segments, out_di
     if tip_force_n is not None and not math.isfinite(tip_force_n):
         raise SoftsimError("must be a finite force in N", field_path="--tip-force")
     model = _model(description, finger, segments)
-    result = measure(model, _settings(integrator, dt_s, substeps), tip_force_n=tip_force_n or 0.0,
-                     pressure_pa=pressure_pa or 0.0)
+    result = measure(model, _settings(integrator, dt_s, substeps, DEFLECTION_MAX_S), tip_force_n=tip_force_n or 0.0,
+                     pressure_pa=pressure_pa or 0.0, max_time_s=DEFLECTION_MAX_S)
     record = result.as_dict()
     summary = {k: v for k, v in record.items() if not k.endswith("shape_m")}
     summary.update(tip_x_m=result.tip_position_m[0], tip_y_m=result.tip_position_m[1],
@@ -160,7 +180,7 @@ def frequency(description, finger, integrator, dt_s, substeps, segments, out_dir
     if not (math.isfinite(damping_ratio) and damping_ratio >= 0):
         raise SoftsimError("must be >= 0", field_path="--damping-ratio")
     model = _model(description, finger, segments, damping_ratio=damping_ratio)
-    result = free_vibration(model, _settings(integrator, dt_s, substeps), duration_s)
+    result = free_vibration(model, _settings(integrator, dt_s, substeps, duration_s), duration_s)
     if not math.isfinite(result.frequency_hz):
         two_cycles_s = 2 / result.predicted_hz
         if damping_ratio >= 1:
@@ -197,8 +217,7 @@ def frequency(description, finger, integrator, dt_s, substeps, segments, out_dir
               default=SolverSettings.rk4_tolerance_rad, show_default=True,
               help="rk4's local error per step (rad) held by step doubling; 'inf' keeps its "
                    "substeps at the count the modes need.")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=DEFAULT_OUT, show_default=True, help="Folder for the CSV and PNG.")
+@out_option("the CSV and PNG")
 def stability(description, integrators, duration_s, max_rk4_substeps, rk4_tolerance_rad, out_dir):
     """Every integrator at the extremes: E 1e4..1e8 Pa, 2..50 segments, dt 1/60..1/4000 s,
     damping ratio 0..1, zero to full pressure, very light and very heavy segments.
@@ -229,8 +248,7 @@ def stability(description, integrators, duration_s, max_rk4_substeps, rk4_tolera
 
 @bench.command()
 @click.argument("description", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=DEFAULT_OUT, show_default=True, help="Folder for the CSV and PNG.")
+@out_option("the CSV and PNG")
 @click.option("--task", "task_scenario", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also run this scenario with each integrator, step and contact-iteration setting (outcomes, slip, place error, real-time factor).")
 @click.option("--task-trials", type=int, default=1, show_default=True,
@@ -297,8 +315,7 @@ DEFAULT_BASELINE = Path("results/baseline/regression.csv")
                    "and the difference gives the rate with start-up cancelled (each runs twice, interleaved).")
 @click.option("--steps", "step_count", type=int, default=SPEED_DEFAULTS.step_count, show_default=True,
               help="Steps of each bare / solver step-rate timing.")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=DEFAULT_OUT, show_default=True, help="Folder for speed.csv and speed.png.")
+@out_option("speed.csv and speed.png")
 def speed(scenario_path, segments, fingers, objects, workers, worker_trials, step_count, out_dir):
     """Real-time factor of one trial per phase (logging off and on), the solver's share of the
     step against bare stepSimulation, and cost against segments, fingers, objects and workers.
@@ -337,8 +354,7 @@ def speed(scenario_path, segments, fingers, objects, workers, worker_trials, ste
               help="Tip load P L^2 / EI of the tip-load peers.")
 @click.option("--deformable-nodes", type=(int, int, int), default=(41, 5, 5), show_default=True,
               help="FEM nodes of pybullet's deformable box: along the length, thickness, width.")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=DEFAULT_OUT, show_default=True, help="Folder for peers.csv and peers.png.")
+@out_option("peers.csv and peers.png")
 def peers(description, finger, alpha, deformable_nodes, out_dir):
     """softsim's default against peers on the same finger: euler (SoMo-style explicit springs)
     at its largest stable step, MuJoCo with the same chain, pybullet's deformable FEM body.

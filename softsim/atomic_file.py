@@ -22,13 +22,20 @@ def check_output_path(path: str | Path) -> Path:
     return path
 
 
-def make_output_folder(path: str | Path) -> Path:
-    """Make the output folder (and its parents), or raise a SoftsimError saying why it cannot be
-    made (a file standing where a folder would be, no permission)."""
+def check_output_folder(path: str | Path) -> Path:
+    """The output folder, or a SoftsimError when a file stands where it or one of its folders
+    would be: checked before any work, so a bench does not run for minutes and then fail."""
     path = Path(path)
     existing = next((folder for folder in (path, *path.parents) if folder.exists()), None)
     if existing is not None and not existing.is_dir():
         raise SoftsimError(f"cannot make the output folder: {existing} is a file", Location(path), "--out")
+    return path
+
+
+def make_output_folder(path: str | Path) -> Path:
+    """Make the output folder (and its parents), or raise a SoftsimError saying why it cannot be
+    made (a file standing where a folder would be, no permission)."""
+    path = check_output_folder(path)
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as error:

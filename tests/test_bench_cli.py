@@ -47,7 +47,10 @@ def test_pressure_deflection_prints_a_table(tmp_path):
         (["deflection", DESCRIPTION, "--tip-force", "1", "--segments", "0"], "--segments"),
         (["deflection", DESCRIPTION, "--tip-force", "1", "--segments", "1000"], "--segments: must be <= 100"),
         (["deflection", DESCRIPTION, "--tip-force", "1", "--substeps", "0"], "substeps"),
-        (["deflection", DESCRIPTION, "--tip-force", "1", "--finger", "7"], "finger"),
+        (["deflection", DESCRIPTION, "--tip-force", "1", "--finger", "7"], "--finger: finger 7 does not exist"),
+        (["deflection", DESCRIPTION, "--pressure", "1e9"], "--pressure: 1e+09 Pa is above"),
+        (["deflection", DESCRIPTION, "--tip-force", "0.01", "--dt", "1e-6"], "--dt: 40 s at 1e-06 s"),
+        (["frequency", DESCRIPTION, "--duration", "1e9"], "is 2.4e+11 pybullet steps"),
         (["deflection", DESCRIPTION], "--tip-force"),
         (["deflection", DESCRIPTION, "--tip-force", "nan"], "--tip-force"),
         (["frequency", DESCRIPTION, "--duration", "-1"], "--duration"),
@@ -66,6 +69,22 @@ def test_bad_bench_input_is_a_clear_error(tmp_path, arguments, field):
     assert field in result.output
     assert "Traceback" not in result.output and len(result.output.strip().splitlines()) == 1
     assert not any(tmp_path.iterdir()), "nothing is written on bad input"
+
+
+def test_a_finger_without_a_bend_dof_is_refused_by_the_finger_benches(tmp_path):
+    (tmp_path / "calibration").symlink_to(ROOT / "descriptions" / "calibration")
+    twist = tmp_path / "twist.yaml"
+    twist.write_text((ROOT / "descriptions" / "pneunet3.yaml").read_text().replace("dofs: [bend]", "dofs: [twist]"))
+    for bench in (["deflection", "--tip-force", "0.1"], ["frequency"]):
+        result = CliRunner().invoke(cli, ["bench", bench[0], str(twist), *bench[1:], "--out", str(tmp_path / "out")])
+        assert result.exit_code == 2 and "has no bend DOF (dofs: twist)" in result.stderr, result.output
+
+
+def test_an_out_folder_that_cannot_be_made_is_refused_before_the_bench_runs(tmp_path):
+    (tmp_path / "afile").write_text("")
+    result = CliRunner().invoke(cli, ["bench", "deflection", DESCRIPTION, "--tip-force", "1",
+                                      "--out", str(tmp_path / "afile" / "sub")])
+    assert result.exit_code == 2 and "afile is a file" in result.stderr
 
 
 @pytest.mark.parametrize("bench", ["deflection", "frequency"])

@@ -64,7 +64,7 @@ def deflection(model: FingerModel, settings: SolverSettings, tip_force_n: float 
         most_pa = float(rig.solver.channels.max_pressure_pa[0])
         if pressure_pa > most_pa:  # the channel would clamp it: the arc compared would not be the one asked
             raise SoftsimError(f"{pressure_pa:g} Pa is above the channel's maximum of {most_pa:g} Pa",
-                               field_path="pressure_pa")
+                               field_path="--pressure")
         rig.set_tip_force(tip_force_n)
         rig.solver.channels.set_pressure([pressure_pa])
         start = time.perf_counter()

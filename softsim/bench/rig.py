@@ -90,10 +90,13 @@ def finger_model(description_path: str | Path, finger: int = 0,
     if not 0 <= finger < len(loaded.fingers):
         raise SoftsimError(f"finger {finger} does not exist; the description has "
                            f"{len(loaded.fingers)} (0..{len(loaded.fingers) - 1})",
-                           field_path="finger")
+                           field_path="--finger")
     placed = loaded.fingers[finger]
-    stand = PlacedFinger(placed.name, overrides.apply(placed.spec), placed.channel,
-                         (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), placed.field_path)
+    spec = overrides.apply(placed.spec)
+    if "bend" not in spec.dofs:  # every finger bench loads, bends or vibrates the bend DOFs
+        raise SoftsimError(f"finger {placed.name!r} has no bend DOF (dofs: {', '.join(spec.dofs)}): the finger "
+                           "benches measure bending", Location(description_path), "dofs")
+    stand = PlacedFinger(placed.name, spec, placed.channel, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), placed.field_path)
     return _stand(loaded, [stand])
 
 
