@@ -405,7 +405,7 @@ def regression(scenario_path, trials_per_object, workers, baseline_path, update)
     rows = regression_rows(scenario, trials_per_object, workers)
     if update:
         write_baseline(baseline_path, rows)
-        click.echo(f"wrote {baseline_path} ({len(rows)} trials)")
+        click.echo(f"wrote {baseline_path} ({len(rows)} trial{'' if len(rows) == 1 else 's'})")
         return
     changes = compare(baseline, rows)
     if not changes:

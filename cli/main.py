@@ -62,8 +62,9 @@ class SoftsimGroup(click.Group):
                        "another --integrator may hold it", err=True)
             sys.exit(2)
         except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (main): a batch's finished rows are on disk
-            click.echo("\ninterrupted: a batch keeps every finished trial in its trials.csv, and the same "
-                       "command with --resume completes it", err=True)
+            resumable = ctx.invoked_subcommand in ("run", "sweep")
+            click.echo("\ninterrupted" + (": every finished trial is kept in trials.csv, and the same command "
+                                            "with --resume completes the batch" if resumable else ""), err=True)
             sys.exit(130)
 
 

@@ -277,7 +277,7 @@ def test_an_interrupted_two_worker_batch_stops_its_workers_and_says_how_to_resum
         os.kill(process.pid, signal.SIGTERM)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
-    assert "Traceback" not in stderr and "--resume completes it" in stderr
+    assert "Traceback" not in stderr and "--resume completes the batch" in stderr
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline and any(Path(f"/proc/{pid}").exists() for pid in workers):
         time.sleep(0.2)

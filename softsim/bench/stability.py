@@ -133,7 +133,7 @@ def run_cell(description: Path, integrator: str, cell: Cell, duration_s: float =
             elif settles and error_deg > tolerance_deg:
                 verdict, reason = "inaccurate", f"mean tip angle {error_deg:.2f} deg from rest"
     except Diverged as diverged:
-        verdict, reason = "diverged", str(diverged)
+        verdict, reason = "diverged", diverged.detail
         if integrator == "rk4":
             substeps = solver.rk4_substeps  # where its step doubling stood when it stopped
     except _NotRun as not_run:

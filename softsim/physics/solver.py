@@ -686,7 +686,9 @@ def _search_stable_inertia_scale(mass, rot, stiffness, damping, dt):
     while not stable(hi):
         lo, hi = hi, hi * 4.0
         if hi > 1e12:
-            raise SoftsimError("no inertia scale makes this finger stable at this step")
+            raise SoftsimError("the scaled integrator finds no inertia factor that makes this finger stable at this "
+                               "step (it inflates rotational inertia, which a stretch DOF's mode, set by mass, does "
+                               "not feel): a smaller step, or the implicit or rk4 integrator")
     for _ in range(60):
         mid = math.sqrt(lo * hi)
         lo, hi = (lo, mid) if stable(mid) else (mid, hi)
