@@ -222,8 +222,11 @@ def stability(description, integrators, duration_s, max_rk4_substeps, rk4_tolera
     """Every integrator at the extremes: E 1e4..1e8 Pa, 2..50 segments, dt 1/60..1/4000 s,
     damping ratio 0..1, zero to full pressure, very light and very heavy segments.
 
-    Each cell is stable, inaccurate, diverged (with the guard's reason) or, for rk4 past its
-    substep budget, not run (with the substeps it needs). Example:
+    The grid is the realistic finger (E 1 MPa, 10 segments, 1/240 s, damping ratio 0.1, density
+    1070 kg/m^3) with one factor at a time at its extremes, plus the stiffest-lightest corner:
+    only the finger's geometry and calibration come from DESCRIPTION. Each cell is stable,
+    inaccurate, diverged (with the guard's reason) or, for rk4 past its substep budget, not run
+    (with the substeps it needs). Example:
 
         softsim bench stability descriptions/pneunet3.yaml --integrator scaled
     """

@@ -16,7 +16,7 @@ def deflection_figure(result: Deflection) -> Figure:
     axes = figure.subplots()
     reference = np.array(result.reference_shape_m) * 1e3
     shape = np.array(result.shape_m) * 1e3
-    label = "elastica" if result.pressure_pa == 0 else "circular arc"
+    label = "elastica" if result.pressure_pa == 0 else "calibrated bend along the finger"  # an arc when uniform
     axes.plot(reference[:, 0], reference[:, 1], "k-", lw=1.5, label=label)
     axes.plot(shape[:, 0], shape[:, 1], "o-", ms=4, label=f"softsim ({result.integrator})")
     axes.set_aspect("equal")
