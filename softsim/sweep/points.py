@@ -3,14 +3,17 @@
 A :class:`PointTask` carries everything a trial at that point needs, as data: the point's
 resolved scenario and, when the sweep changes description fields, the point's description as
 YAML text. The worker writes that text to a file named by its content hash in its own temporary
-folder (the scenario API reads descriptions from files) and points the scenario at it, so the
+folder, removed when the process ends (the scenario API reads descriptions from files) and points the scenario at it, so the
 task runs the same on any worker of any machine that has softsim and the scenario's files.
 """
 
 from __future__ import annotations
 
+import atexit
+import functools
 import hashlib
 import os
+import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,12 +55,22 @@ class PointTask:
 
 
 def description_file(description_yaml: str) -> Path:
-    """The description text as a file in the temporary folder, named by its content hash."""
+    """The description text as a file in this process's own temporary folder, named by its
+    content hash; the folder goes when the process ends (each left a file in /tmp for good)."""
     digest = hashlib.sha256(description_yaml.encode()).hexdigest()[:16]
-    path = Path(tempfile.gettempdir()) / f"softsim-sweep-description-{digest}.yaml"
+    path = _process_folder() / f"description-{digest}.yaml"
     if not path.is_file():
         write_atomically(path, description_yaml.encode())
     return path
+
+
+@functools.lru_cache(maxsize=1)
+def _process_folder() -> Path:
+    """A temporary folder for this process, removed at its exit (a spawned worker exits through
+    the interpreter too, so its own goes with it)."""
+    folder = Path(tempfile.mkdtemp(prefix="softsim-sweep-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    return folder
 
 
 def run_point_trial(task: PointTask, spec: TrialSpec) -> dict[str, str]:
