@@ -169,6 +169,9 @@ def frequency(description, finger, integrator, dt_s, substeps, segments, out_dir
               duration_s, damping_ratio):
     """First bending frequency of a finger from a small free vibration, vs Euler-Bernoulli.
 
+    With --damping-ratio above 0 the error is against the damped Euler-Bernoulli frequency,
+    f_EB sqrt(1 - zeta^2), the one a damped finger rings at.
+
     Example: softsim bench frequency descriptions/pneunet3.yaml --integrator rk4
     """
     from softsim.bench.figures import vibration_figure
@@ -195,7 +198,8 @@ def frequency(description, finger, integrator, dt_s, substeps, segments, out_dir
         "integrator": integrator, "dt_s": dt_s, "substeps": substeps,
         "segments": model.spec.segments, "frequency_hz": result.frequency_hz,
         "euler_bernoulli_hz": result.euler_bernoulli_hz, "predicted_hz": result.predicted_hz,
-        "error_percent": 100 * (result.frequency_hz / result.euler_bernoulli_hz - 1),
+        # a damped finger rings at the damped frequency f sqrt(1 - zeta^2): compared with that
+        "error_percent": 100 * (result.frequency_hz / (result.euler_bernoulli_hz * math.sqrt(1 - damping_ratio**2)) - 1),
         "damping_ratio": result.damping_ratio, "wall_s": result.wall_s,
     }
     write_csv(out_dir / "frequency.csv", [row])
