@@ -196,3 +196,11 @@ def test_a_sweep_over_a_xacro_description_is_refused_plainly(tmp_path):
     message = _refused(path)
     assert message.startswith(f"{path}:2:") and "scenario: a sweep needs a YAML description" in message
     assert "pneunet3.urdf.xacro" in message
+
+
+def test_a_scenario_check_broken_by_a_description_value_is_located_at_that_value(tmp_path):
+    """The task's 45 kPa passes a channel maximum the sweep lowers to 30 kPa: the error is at the
+    swept value (line 4), where it was at the file's first character."""
+    path = _sweep_file(tmp_path, "  - {path: 'description.actuation.channels[0].max_pressure_pa', values: [30000]}\n")
+    message = _refused(path)
+    assert message.startswith(f"{path}:4:") and "above the maximum" in message

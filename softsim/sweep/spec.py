@@ -362,20 +362,24 @@ def _point_task(point: Point, parameters: tuple[Parameter, ...], marks: dict, do
         description_yaml = dump_model(description)
         scenario_data["robot"]["description"] = str(description_file(description_yaml))
     marks_here = {p.field_path: marks[p.field_path] for p in parameters if p.target == "scenario"}
-    synthetic = _synthetic_document(document, scenario_data, marks_here)
+    # a check the scenario fails because of a description value is located at that value
+    first_swept = marks[parameters[0].field_path] if parameters else document.value_marks[()]
+    synthetic = _synthetic_document(document, scenario_data, marks_here, first_swept)
     scenario = validate(Scenario, synthetic)
     _check_not_overridden(parameters, scenario.robot.overrides, document)
     check_with_robot(scenario, synthetic)
     return PointTask(point.point, scenario, description_yaml)
 
 
-def _synthetic_document(document: SourceDocument, data: dict, marks: dict) -> SourceDocument:
+def _synthetic_document(document: SourceDocument, data: dict, marks: dict,
+                        first_swept: tuple[int, int] | None = None) -> SourceDocument:
     """The point's data as a document of the sweep file: every error lands on the swept value.
 
     Fields a parameter sets are located at its value; anything else (a cross-check the new
-    value breaks) at the first swept value of the point.
+    value breaks) at the first swept value of the point (``first_swept``, which may be a
+    description parameter's when none of this document's fields is swept).
     """
-    root = next(iter(marks.values()), document.value_marks[()])
+    root = next(iter(marks.values()), first_swept or document.value_marks[()])
     return SourceDocument(document.path, data, value_marks={(): root, **marks})
 
 
