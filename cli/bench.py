@@ -261,7 +261,8 @@ def stability(description, integrators, duration_s, max_rk4_substeps, rk4_tolera
 @click.option("--task-trials", type=int, default=1, show_default=True,
               help="Trials per object for --task.")
 @click.option("--finger/--no-finger", default=True, show_default=True,
-              help="Run the finger-level trade-off (tradeoff.csv; about a minute); --no-finger runs only --task.")
+              help="Run the finger-level trade-off (tradeoff.csv; about a minute); --no-finger runs only --task, "
+                   "which simulates the scenario's own description (DESCRIPTION is then only checked).")
 def tradeoff(description, out_dir, task_scenario, task_trials, finger):
     """Error against the references (tip-load statics, frequency, damping, contact force and
     penetration on a cylinder) and wall time per simulated second for each integrator x dt x
