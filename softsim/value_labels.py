@@ -50,11 +50,24 @@ def value_label(column: str, value: Any) -> str:
 
 
 def point_label(columns: Sequence[str], values: Sequence[Any], separator: str = ", ") -> str:
-    """A point's values: the value alone for one parameter, else ``name=value`` for each (the last
-    part of the field path), joined by ``separator`` (a newline stacks them under a tick)."""
+    """A point's values: the value alone for one parameter, else ``name=value`` for each, the name
+    the shortest tail of the field path that tells the columns apart (``mass_kg`` alone, but
+    ``objects[0].mass_kg`` beside ``objects[1].mass_kg``), joined by ``separator`` (a newline
+    stacks them under a tick)."""
     if len(columns) == 1:
         return value_label(columns[0], values[0])
-    return separator.join(f"{c.rsplit('.', 1)[-1]}={value_label(c, v)}" for c, v in zip(columns, values))
+    names = _distinct_tails(columns)
+    return separator.join(f"{name}={value_label(c, v)}" for name, c, v in zip(names, columns, values))
+
+
+def _distinct_tails(columns: Sequence[str]) -> list[str]:
+    """For each column, its last dotted parts, as few as keep every name distinct."""
+    parts = [column.split(".") for column in columns]
+    for keep in range(1, max(len(p) for p in parts) + 1):
+        tails = [".".join(p[-keep:]) for p in parts]
+        if len(set(tails)) == len(tails):
+            return tails
+    return list(columns)
 
 
 def tick_width_in(labels: Sequence[str]) -> float:

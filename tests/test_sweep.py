@@ -218,6 +218,9 @@ def test_value_labels_read_as_settings():
     assert value_label("world.box.position_m", [0.1, 0.2, 0.005]) == "[0.1, 0.2, 0.005]"
     assert point_label(("robot.dt_s", "robot.friction_anchor"), (1 / 240, True), "\n") == \
         "dt_s=1/240 s\nfriction_anchor=True"
+    # names as short as tells them apart: two masses keep their object's index
+    assert point_label(("objects[0].mass_kg", "objects[1].mass_kg"), (0.1, 0.2)) == \
+        "objects[0].mass_kg=0.1, objects[1].mass_kg=0.2"
 
 
 def _write_sweep_folder(folder: Path) -> Path:
