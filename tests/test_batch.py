@@ -332,3 +332,19 @@ def test_a_batch_called_again_inside_a_worker_says_to_guard_the_script(tmp_path)
         f"run_batch(load_scenario({str(QUICK)!r}), {str(tmp_path / 'out')!r}, workers=2, trials=1, progress=False)\n")
     result = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=600)
     assert "put the script's batch under if __name__" in result.stderr
+
+
+def _batch_in_a_child(out: str) -> None:
+    from softsim.task.scenario import load_scenario
+
+    scenario = load_scenario(QUICK)
+    run_batch(scenario.model_copy(update={"objects": scenario.objects[:1]}), out, trials=1, progress=False)
+
+
+def test_a_batch_a_user_s_own_pool_runs_in_a_child_process_is_not_refused(tmp_path):
+    import multiprocessing
+
+    child = multiprocessing.get_context("spawn").Process(target=_batch_in_a_child, args=(str(tmp_path / "out"),))
+    child.start()
+    child.join(timeout=300)
+    assert child.exitcode == 0 and (tmp_path / "out" / "trials.csv").is_file()

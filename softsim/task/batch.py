@@ -145,8 +145,9 @@ def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume:
     workers are spawned processes that import the script again.
     """
     if _in_a_worker():
-        raise SoftsimError("run_batch was called in a worker process: put the script's batch under "
-                           "if __name__ == \"__main__\": (workers import the script again)", field_path="workers")
+        raise SoftsimError("run_batch was called while a worker process imported the script: put the "
+                           "script's batch under if __name__ == \"__main__\": (workers import the script again)",
+                           field_path="workers")
     if workers < 1:
         raise SoftsimError(f"must be >= 1 (got {workers})", field_path="--workers")
     scenario = with_overrides(scenario, trials, seed)
@@ -173,11 +174,11 @@ def run_batch(scenario: Scenario, out_dir: str | Path, workers: int = 1, resume:
 
 
 def _in_a_worker() -> bool:
-    """Whether this is a spawned worker process, or one still importing the script that started
-    it (spawn runs the script again there: an unguarded script's batch would start its own
-    workers; ``_inheriting`` is the flag multiprocessing itself checks for that)."""
-    process = multiprocessing.current_process()
-    return multiprocessing.parent_process() is not None or getattr(process, "_inheriting", False)
+    """Whether this is a spawned process still importing the script that started it: spawn runs
+    an unguarded script's batch again there, which would start workers of its own
+    (``_inheriting`` is the flag multiprocessing itself checks for that). A batch a user's own
+    pool runs in a child process, once started, is not refused."""
+    return getattr(multiprocessing.current_process(), "_inheriting", False)
 
 
 def _prepare_output(scenario: Scenario, out_dir: Path, resume: bool, specs: list[TrialSpec]) -> dict[int, dict]:
