@@ -68,6 +68,8 @@ BAD = {
                    "name", "tags are not allowed"),
     "custom_tag": (GOOD.replace("count: 2", "count: !int 2"), "gripper.fingers.count", "tags are not allowed"),
     "flange_not_in_urdf": (GOOD.replace("flange_link: link6", "flange_link: link9"), "arm.flange_link", "not in"),
+    "finger_off_palm": (GOOD.replace("count: 2", "count: 2\n    radius_m: 0.5"), "gripper.fingers.radius_m",
+                        "root, 0.5 m from the palm axis, lies outside the palm's"),
     "map_bends_backwards": (GOOD.replace("parameters: [3.0e-05, 2.0e-10]", "parameters: [-1.0e-4, 1.0e-9]"),
                             "actuation.channels[0].calibration", "bends the finger backwards: -2.5 rad at 5.01e+04 Pa"),
     # a poly2 peaking at 30 kPa: more air, less bend past it

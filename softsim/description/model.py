@@ -462,7 +462,8 @@ def place_fingers(description: Description, document: SourceDocument) -> tuple[P
     only_channel = (
         description.actuation.channels[0].name if len(description.actuation.channels) == 1 else None
     )
-    entries: list[tuple[str, FingerTemplate, str | None, float, float, tuple[str | int, ...]]] = []
+    entries: list[tuple[str, FingerTemplate, str | None, float, float, tuple[str | int, ...],
+                        tuple[str | int, ...]]] = []
     if isinstance(gripper.fingers, FingerLayout):
         layout = gripper.fingers
         base = ("gripper", "fingers")
@@ -478,7 +479,7 @@ def place_fingers(description: Description, document: SourceDocument) -> tuple[P
             else:
                 channel, where = layout.template.channel, base + ("template", "channel")
             radius = layout.radius_m if layout.radius_m is not None else default_radius_m
-            entries.append((name, layout.template, channel, angle, radius, where))
+            entries.append((name, layout.template, channel, angle, radius, where, base + ("radius_m",)))
     else:
         count = len(gripper.fingers)
         for index, finger in enumerate(gripper.fingers):
@@ -487,10 +488,11 @@ def place_fingers(description: Description, document: SourceDocument) -> tuple[P
             name = finger.name or f"f{index}"
             template = FingerTemplate(**{k: getattr(finger, k) for k in FingerTemplate.model_fields})
             entries.append((name, template, finger.channel, angle, radius,
-                            ("gripper", "fingers", index, "channel")))
+                            ("gripper", "fingers", index, "channel"), ("gripper", "fingers", index, "radius_m")))
     placed = []
     seen: set[str] = set()
-    for name, template, channel, angle, radius, where in entries:
+    for name, template, channel, angle, radius, where, radius_where in entries:
+        _check_root_on_palm(palm, name, radius, angle, document, radius_where)
         if name in seen:
             raise document.error(where[:-1], f"duplicate finger name {name!r}")
         seen.add(name)
@@ -510,6 +512,22 @@ def place_fingers(description: Description, document: SourceDocument) -> tuple[P
             )
         )
     return tuple(placed)
+
+
+def _check_root_on_palm(palm: CylinderPalm | BoxPalm, name: str, radius_m: float, angle_rad: float,
+                        document: SourceDocument, where: tuple[str | int, ...]) -> None:
+    """Refuse a finger root off the palm's face: the finger would hang from nothing (it was
+    accepted, 0.5 m out from a 58 mm palm)."""
+    x, y = radius_m * math.cos(angle_rad), radius_m * math.sin(angle_rad)
+    slack = 1e-9
+    if isinstance(palm, CylinderPalm):
+        on_palm, outline = radius_m <= palm.radius_m + slack, f"the palm's radius {palm.radius_m:g} m"
+    else:
+        half_x, half_y = palm.size_m[0] / 2, palm.size_m[1] / 2
+        on_palm = abs(x) <= half_x + slack and abs(y) <= half_y + slack
+        outline = f"the palm's {palm.size_m[0]:g} x {palm.size_m[1]:g} m face"
+    if not on_palm:
+        raise document.error(where, f"finger {name!r}'s root, {radius_m:g} m from the palm axis, lies outside {outline}")
 
 
 def finger_root_rpy_rad(angle_rad: float) -> Vector3:
