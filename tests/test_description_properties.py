@@ -68,7 +68,8 @@ def descriptions(draw):
     names = [f"c{i % channel_count}" for i in range(count)]
     if draw(st.booleans()):
         fingers = {"count": count, "channels": names, "template": draw(finger),
-                   "radius_m": draw(st.floats(min_value=0.0, max_value=0.05))}
+                   # on the palm's face at any angle: within both palms' inscribed radius
+                   "radius_m": draw(st.floats(min_value=0.0, max_value=0.025))}
     else:
         fingers = [{**draw(finger), "channel": names[i], "angle_rad": draw(st.floats(-7, 7))} for i in range(count)]
     palm = draw(st.sampled_from([
