@@ -16,9 +16,9 @@ def check_output_path(path: str | Path) -> Path:
     path = Path(path)
     if path.is_dir():
         raise SoftsimError("output path is a folder", Location(path))
-    existing = next(folder for folder in path.parents if folder.exists())
-    if not existing.is_dir():
-        raise SoftsimError(f"cannot make the output folder: {existing} is a file", Location(path))
+    blocking = _file_in_the_way(path.parent)
+    if blocking is not None:
+        raise SoftsimError(f"cannot make the output folder: {blocking} is a file", Location(path))
     return path
 
 
@@ -26,10 +26,17 @@ def check_output_folder(path: str | Path) -> Path:
     """The output folder, or a SoftsimError when a file stands where it or one of its folders
     would be: checked before any work, so a bench does not run for minutes and then fail."""
     path = Path(path)
-    existing = next((folder for folder in (path, *path.parents) if folder.exists()), None)
-    if existing is not None and not existing.is_dir():
-        raise SoftsimError(f"cannot make the output folder: {existing} is a file", Location(path), "--out")
+    blocking = _file_in_the_way(path)
+    if blocking is not None:
+        raise SoftsimError(f"cannot make the output folder: {blocking} is a file", Location(path), "--out")
     return path
+
+
+def _file_in_the_way(folder: Path) -> Path | None:
+    """The file standing where ``folder`` or one of its parents would be, if any (the nearest
+    existing one of them is what decides)."""
+    existing = next((candidate for candidate in (folder, *folder.parents) if candidate.exists()), None)
+    return existing if existing is not None and not existing.is_dir() else None
 
 
 def make_output_folder(path: str | Path) -> Path:

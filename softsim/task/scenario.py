@@ -334,14 +334,12 @@ def check_with_robot(scenario: Scenario, document: SourceDocument) -> None:
 def _check_link_count(scenario: Scenario, compiled, document: SourceDocument) -> None:
     """Raise, at the override or else the description, if the robot has more links than pybullet
     reports the state of once its fixed links are merged (one link per movable joint)."""
-    from softsim.world.scene import PYBULLET_MAX_LINKS
+    from softsim.world.scene import link_limit_problem
 
-    links = compiled.arm_joint_count + compiled.soft_joint_count
-    if links > PYBULLET_MAX_LINKS:
+    problem = link_limit_problem(compiled.arm_joint_count + compiled.soft_joint_count, compiled)
+    if problem:
         where = ("robot", "overrides", "segments") if scenario.robot.overrides.segments is not None else ("robot", "description")
-        raise document.error(where, f"the robot has {links} links once fixed links are merged ({compiled.soft_joint_count} "
-                             f"soft joints); pybullet reports the state of at most {PYBULLET_MAX_LINKS} links per body: "
-                             "use fewer segments or fingers")
+        raise document.error(where, problem)
 
 
 def _check_pressures(scenario: Scenario, channels, document: SourceDocument) -> None:

@@ -60,8 +60,11 @@ PYBULLET_MAX_LINKS = 128
 reading its link or joint states fails (``getLinkState failed``)."""
 
 
-_COMPILE_INPUTS: dict = {}
-"""The files each robot config's last compile read (description, calibration files, arm URDF)."""
+COMPILED_KEPT = 8
+"""How many compiled robots a process remembers (the most recently compiled)."""
+_COMPILED: dict = {}
+"""Per robot config: the compiled model, the files its compile read (description, calibration
+files, arm URDF) and their stamps then."""
 
 
 def compile_robot(robot) -> CompiledModel:
@@ -72,15 +75,14 @@ def compile_robot(robot) -> CompiledModel:
     The description is any file ``softsim compile`` takes; the overrides edit a YAML description
     only (a ``.urdf.xacro`` or ``.urdf`` is compiled as it is, so setting one is an error).
     """
-    files = _COMPILE_INPUTS.get(robot, (Path(robot.description),))
-    return _compiled(robot, file_stamps(files))
-
-
-@functools.lru_cache(maxsize=8)
-def _compiled(robot, stamps: tuple) -> CompiledModel:
-    """``compile_robot`` itself; ``stamps`` (of the files it read last time) is part of the key."""
+    remembered = _COMPILED.get(robot)
+    if remembered is not None and file_stamps(remembered[1]) == remembered[2]:
+        return remembered[0]
     model, files = _compile_robot(robot)
-    _COMPILE_INPUTS[robot] = files
+    _COMPILED.pop(robot, None)
+    _COMPILED[robot] = (model, files, file_stamps(files))
+    if len(_COMPILED) > COMPILED_KEPT:  # a sweep compiles a robot per point: keep the latest few
+        del _COMPILED[next(iter(_COMPILED))]
     return model
 
 
@@ -191,13 +193,20 @@ def load_robot_body(client: int, compiled: CompiledModel, base_xyz_m=(0.0, 0.0, 
     SoftsimError if the merged robot has more links than pybullet can report the state of.
     """
     body = _load_urdf(client, scene_urdf_text(compiled, visuals), base_xyz_m)
-    links = p.getNumJoints(body, physicsClientId=client)
-    if links > PYBULLET_MAX_LINKS:
-        raise SoftsimError(
-            f"the robot has {links} links once fixed links are merged ({compiled.soft_joint_count} soft "
-            f"joints); pybullet reports the state of at most {PYBULLET_MAX_LINKS} links per body: use "
-            "fewer segments or fingers", field_path="robot.overrides.segments")
+    problem = link_limit_problem(p.getNumJoints(body, physicsClientId=client), compiled)
+    if problem:
+        raise SoftsimError(problem, field_path="robot.overrides.segments")
     return body
+
+
+def link_limit_problem(links: int, compiled: CompiledModel) -> str | None:
+    """What is wrong with a robot of ``links`` links once its fixed links are merged (one per
+    movable joint), or None within pybullet's limit."""
+    if links <= PYBULLET_MAX_LINKS:
+        return None
+    return (f"the robot has {links} links once fixed links are merged ({compiled.soft_joint_count} soft "
+            f"joints); pybullet reports the state of at most {PYBULLET_MAX_LINKS} links per body: use "
+            "fewer segments or fingers")
 
 
 def connect(dt_s: float, gravity_m_s2: float, solver_iterations: int = 50) -> int:
