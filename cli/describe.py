@@ -33,7 +33,9 @@ def default_output_path(description: Path) -> Path:
 def compile_command(description: Path, output: Path | None) -> None:
     """Compile a robot DESCRIPTION (YAML or .urdf.xacro) to one URDF with soft-joint tags.
 
-    Nothing is written when the description has an error.
+    Nothing is written when the description has an error. What compiling changed from its
+    inputs (an arm link's inertia that no body has, which pybullet would zero) is printed as a
+    note on stderr, at its line in the file.
 
     \b
     Examples:
@@ -46,19 +48,27 @@ def compile_command(description: Path, output: Path | None) -> None:
         raise SoftsimError("the output would overwrite the description", Location(out_path))
     written = write_urdf(compiled, out_path)
     click.echo(f"wrote {written}")
-    click.echo(compiled.summary())
+    _report(compiled)
 
 
 @click.command("check")
 @click.argument("description", type=click.Path(path_type=Path, dir_okay=False))
 def check_command(description: Path) -> None:
-    """Validate a robot DESCRIPTION and print its summary, writing nothing.
+    """Validate a robot DESCRIPTION and print its summary, writing nothing; what compiling would
+    change from its inputs is printed as a note on stderr.
 
     \b
     Example:
       softsim check descriptions/four_finger_xarm6.yaml
     """
-    click.echo(compile_file(description).summary())
+    _report(compile_file(description))
+
+
+def _report(compiled) -> None:
+    """The compiled robot's summary on stdout, its notes on stderr."""
+    click.echo(compiled.summary())
+    for note in compiled.notes:
+        click.echo(f"note: {note}", err=True)
 
 
 @click.command("schema")

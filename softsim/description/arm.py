@@ -26,7 +26,7 @@ import numpy as np
 
 from softsim.description import urdf_elements as ue
 from softsim.description.model import DhArm, LoadedDescription, UrdfArm
-from softsim.description.urdf_source import check_elements, parse_urdf
+from softsim.description.urdf_source import check_elements, parse_urdf, repair_inertias
 from softsim.errors import Location
 from softsim.source import read_text
 
@@ -45,6 +45,8 @@ class ArmParts:
     flange_link: str
     joint_names: tuple[str, ...]
     link_names: tuple[str, ...]
+    notes: tuple[str, ...] = ()
+    """What was changed from the arm file (inertias no body has, :func:`repair_inertias`)."""
 
 
 @dataclass(frozen=True)
@@ -168,6 +170,7 @@ def merge_urdf_arm(arm: UrdfArm, loaded: LoadedDescription) -> ArmParts:
     if robot.tag != "robot":
         raise document.error(("arm", "path"), f"{path} is not a URDF (root element <{robot.tag}>)")
     links = check_elements(source)
+    notes = repair_inertias(source)
     drop_simulator_elements(robot)
     packages = {name: loaded.resolve_path(folder) for name, folder in arm.packages.items()}
     missing = rewrite_mesh_filenames(robot, [path.parent], packages)
@@ -208,7 +211,8 @@ def merge_urdf_arm(arm: UrdfArm, loaded: LoadedDescription) -> ArmParts:
     elements = [e for e in robot if e.tag == "material"]
     elements += [links[name] for name in links if name in keep_links]
     elements += kept_joints
-    return ArmParts(tuple(elements), arm.flange_link, tuple(movable), tuple(n for n in links if n in keep_links))
+    return ArmParts(tuple(elements), arm.flange_link, tuple(movable), tuple(n for n in links if n in keep_links),
+                    notes)
 
 
 def drop_simulator_elements(robot: ET.Element) -> None:

@@ -50,6 +50,7 @@ from softsim.description.model import (
     load_description,
     palm_height_m,
 )
+from softsim.description import soft_tags
 from softsim.description.soft_tags import (
     DOFS,
     ChannelTag,
@@ -60,7 +61,7 @@ from softsim.description.soft_tags import (
     soft_tags_of,
     urdf_text,
 )
-from softsim.description.urdf_source import check_structure, parse_urdf
+from softsim.description.urdf_source import check_structure, parse_urdf, repair_inertias
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location
 from softsim.physics.bending_map import load_calibration_file
@@ -88,6 +89,8 @@ class CompiledModel:
     """Limits of the arm joints, in the order of ``arm_joint_names``."""
     link_count: int
     joint_count: int
+    notes: tuple[str, ...] = ()
+    """What compiling changed from its inputs, one located line each (inertias no body has)."""
 
     @property
     def arm_joint_count(self) -> int:
@@ -155,7 +158,7 @@ def compile_description(loaded: LoadedDescription) -> CompiledModel:
     profiles = {c.name: c.curvature_profile for c in description.actuation.channels}
     for finger in loaded.fingers:
         robot.extend(finger_elements(finger, profiles[finger.channel]))
-    return compiled_from_urdf(urdf_text(robot), loaded.document.locate(()))
+    return compiled_from_urdf(urdf_text(robot), loaded.document.locate(()), notes=parts.notes)
 
 
 def _channel_tag(channel: Channel, index: int, loaded: LoadedDescription) -> ChannelTag:
@@ -339,15 +342,21 @@ def _body_link(link_name: str, length_m: float, section_m: tuple[float, float], 
                    geometry=ue.box(size), material="softsim_finger")
 
 
-def compiled_from_urdf(urdf_text: str, location: Location, *, text_is_the_file: bool = False) -> CompiledModel:
+def compiled_from_urdf(urdf_text: str, location: Location, *, text_is_the_file: bool = False,
+                       notes: tuple[str, ...] = ()) -> CompiledModel:
     """Read a tagged URDF into a CompiledModel, checking its structure (one tree of sound links,
-    :func:`~softsim.description.urdf_source.check_structure`), its tags and the arm's joints.
+    :func:`~softsim.description.urdf_source.check_structure`), its tags and the arm's joints,
+    and replacing inertias no body has (:func:`~softsim.description.urdf_source.repair_inertias`,
+    each noted after ``notes``).
 
     Problems are reported at ``location``; at their line and column in it when the text is the
     file there (``text_is_the_file``).
     """
     source = parse_urdf(urdf_text, location, text_is_the_file=text_is_the_file)
     check_structure(source)
+    repaired = repair_inertias(source)
+    if repaired:
+        urdf_text = soft_tags.urdf_text(source.root)
     soft_joints, channels = soft_tags_of(source)
     robot = source.root
     soft_names = {t.joint_name for t in soft_joints}
@@ -370,6 +379,7 @@ def compiled_from_urdf(urdf_text: str, location: Location, *, text_is_the_file: 
         arm_joint_limits=limits,
         link_count=len(robot.findall("link")),
         joint_count=len(robot.findall("joint")),
+        notes=notes + repaired,
     )
 
 

@@ -1,10 +1,11 @@
-"""Where each URDF link's frame ends up when pybullet merges fixed links.
+"""Fixed links folded into the links that carry them, and where their frames end up.
 
-Loading with ``URDF_MERGE_FIXED_LINKS`` folds every link joined to its parent by a fixed joint
-into that parent (its shapes become children of the parent's compound, its mass is added), so
-fewer links are stepped (docs/speed.md). A merged link has no index of its own any more: its
-frame (the palm, a finger's root or tip) is then a fixed pose in the frame of the link that
-carries it. :func:`carried_frames` gives that pose for every link of a URDF, from the URDF alone.
+The robot is loaded with every link joined to its parent by a fixed joint folded into that
+parent (its shapes join the parent's, its mass is added), so fewer links are stepped
+(docs/speed.md). :func:`merge_fixed_links` does the folding on the URDF text, exactly. A merged
+link has no index of its own any more: its frame (the palm, a finger's root or tip) is then a
+fixed pose in the frame of the link that carries it. :func:`carried_frames` gives that pose for
+every link of a URDF, from the URDF alone.
 """
 
 from __future__ import annotations
@@ -12,7 +13,11 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
+import numpy as np
 import pybullet as p
+
+from softsim.description import urdf_elements as ue
+from softsim.description import soft_tags
 
 
 @dataclass(frozen=True)
@@ -56,3 +61,57 @@ def carried_frames(urdf_text: str) -> dict[str, CarriedFrame]:
     for link in robot.iter("link"):
         frame_of(link.get("name"))
     return frames
+
+
+def merge_fixed_links(urdf_text: str) -> str:
+    """The URDF with every link joined by a fixed joint folded into its carrier: the carrier's
+    ``<inertial>`` the exact combination of the links' (masses, centres of mass and inertias,
+    parallel axes), their visuals and collisions moved into its frame, and the movable joints
+    below a folded link hung from the carrier at the composed pose.
+
+    Not pybullet's ``URDF_MERGE_FIXED_LINKS``: it takes the carrier's own mass to sit at the
+    carrier's frame origin, not at its centre of mass. Each finger's last segment then had its
+    1.4 g at its joint, 2.5 mm from where it is (a fingertip frame is merged into it), and the
+    palm link's centre of mass was 0.7 mm off with its inertia 13 % low.
+    """
+    robot = ET.fromstring(urdf_text)
+    frames = carried_frames(urdf_text)
+    links = {link.get("name"): link for link in robot.findall("link")}
+    parts: dict[str, list[ue.RigidPart]] = {}
+    for name, link in links.items():
+        carrier, pose = frames[name].carrier, _matrix(frames[name])
+        inertial = link.find("inertial")
+        if inertial is not None:
+            mass_kg = float(inertial.find("mass").get("value"))
+            frame = pose @ ue.origin_transform(inertial)
+            parts.setdefault(carrier, []).append(ue.placed_part(mass_kg, ue.inertia_matrix(inertial.find("inertia")), frame))
+        if carrier != name:
+            links[carrier].extend(ue.placed_copy(shape, pose @ ue.origin_transform(shape))
+                                  for shape in link if shape.tag in ("visual", "collision"))
+            robot.remove(link)
+    for carrier, carried in parts.items():
+        own = links[carrier].find("inertial")
+        if len(carried) > (own is not None):  # it received a folded link's mass
+            if own is not None:
+                links[carrier].remove(own)
+            links[carrier].insert(0, ue.combined_inertial(carried))
+    for joint in robot.findall("joint"):
+        parent = joint.find("parent")
+        if joint.get("type") == "fixed":
+            robot.remove(joint)
+        elif frames[parent.get("link")].carrier != parent.get("link"):
+            frame = frames[parent.get("link")]
+            placed = _matrix(frame) @ ue.origin_transform(joint)
+            for old in joint.findall("origin"):
+                joint.remove(old)
+            joint.insert(0, ue.origin(*ue.pose_of(placed)))
+            parent.set("link", frame.carrier)
+    return soft_tags.urdf_text(robot)
+
+
+def _matrix(frame: CarriedFrame) -> np.ndarray:
+    """The 4x4 transform of a carried frame in its carrier."""
+    matrix = np.eye(4)
+    matrix[:3, :3] = np.reshape(p.getMatrixFromQuaternion(frame.quat_xyzw), (3, 3))
+    matrix[:3, 3] = frame.xyz_m
+    return matrix

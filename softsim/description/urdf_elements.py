@@ -1,4 +1,5 @@
-"""URDF element builders and rigid-body formulas shared by the arm and gripper builders.
+"""URDF element builders and rigid-body formulas shared by the arm and gripper builders and by
+the merges of rigidly joined links (the robot's fixed links, a user object's links).
 
 Numbers are written with ``repr`` so that a compiled URDF keeps full double precision. Inertias
 are about the body's centre of mass in the body's principal axes (box and cylinder formulas).
@@ -6,6 +7,7 @@ are about the body's centre of mass in the body's principal axes (box and cylind
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from xml.etree import ElementTree as ET
@@ -167,3 +169,70 @@ def pose_of(matrix: np.ndarray) -> tuple[tuple[float, float, float], tuple[float
     """(xyz, rpy) of a homogeneous transform."""
     xyz = tuple(float(v) for v in matrix[:3, 3])
     return xyz, rpy_from_matrix(matrix[:3, :3])
+
+
+def origin_transform(element: ET.Element) -> np.ndarray:
+    """The 4x4 transform of ``element``'s ``<origin>`` (identity where it has none), read from a
+    URDF already checked (a compiled one)."""
+    origin_element = element.find("origin")
+    if origin_element is None:
+        return np.eye(4)
+    return transform(*([float(v) for v in origin_element.get(key, "0 0 0").split()] for key in ("xyz", "rpy")))
+
+
+def inertia_matrix(inertia: ET.Element | None) -> np.ndarray:
+    """The symmetric 3x3 matrix (kg m^2) of an ``<inertia>`` element; zero where it is absent."""
+    value = {} if inertia is None else {key: float(text) for key, text in inertia.attrib.items()}
+    xx, yy, zz = (value.get(key, 0.0) for key in ("ixx", "iyy", "izz"))
+    xy, xz, yz = (value.get(key, 0.0) for key in ("ixy", "ixz", "iyz"))
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+RigidPart = tuple[float, np.ndarray, np.ndarray]
+"""A rigid part's mass (kg), centre of mass (m) and inertia about it (kg m^2), in one frame."""
+
+
+def placed_part(mass_kg: float, inertia_kg_m2: np.ndarray, frame: np.ndarray) -> RigidPart:
+    """A part whose inertial frame is ``frame`` (4x4) in the common frame."""
+    rotation = frame[:3, :3]
+    return mass_kg, frame[:3, 3], rotation @ inertia_kg_m2 @ rotation.T
+
+
+def combined_inertial(parts: Sequence[RigidPart]) -> ET.Element:
+    """The ``<inertial>`` of rigidly joined parts: masses summed, inertias moved to the common
+    centre of mass (parallel axes) and summed; the full matrix is written, pybullet finds its
+    principal axes."""
+    mass_kg = sum(mass for mass, _, _ in parts)
+    centre_m = sum(mass * centre for mass, centre, _ in parts) / mass_kg
+    inertia = sum(tensor + mass * (np.dot(centre - centre_m, centre - centre_m) * np.eye(3)
+                                   - np.outer(centre - centre_m, centre - centre_m))
+                  for mass, centre, tensor in parts)
+    element = ET.Element("inertial")
+    element.append(origin(centre_m))
+    ET.SubElement(element, "mass", {"value": number(mass_kg)})
+    ET.SubElement(element, "inertia", {f"i{'xyz'[row]}{'xyz'[column]}": number(inertia[row, column])
+                                       for row in range(3) for column in range(row, 3)})
+    return element
+
+
+def nearest_real_inertia(inertia_kg_m2: np.ndarray) -> np.ndarray | None:
+    """None for an inertia matrix whose principal moments each are at most the sum of the other
+    two (as every real body's); else the nearest matrix that has that (least squares over the
+    principal moments, the same principal axes): the largest moment lowered and the other two
+    raised by a third of the excess each, plus a 1e-6 relative margin, since pybullet replaces
+    a matrix that fails by even a rounding error with zero inertia."""
+    moments, axes = np.linalg.eigh(inertia_kg_m2)
+    excess = moments[2] - moments[0] - moments[1]
+    if excess <= 0.0:
+        return None
+    shift = (excess + 1e-6 * moments[2]) / 3.0
+    return axes @ np.diag(moments + np.array([shift, shift, -shift])) @ axes.T
+
+
+def placed_copy(element: ET.Element, pose: np.ndarray) -> ET.Element:
+    """A copy of a ``<visual>`` or ``<collision>`` with its ``<origin>`` replaced by ``pose`` (4x4)."""
+    placed = copy.deepcopy(element)
+    for old in placed.findall("origin"):
+        placed.remove(old)
+    placed.insert(0, origin(*pose_of(pose)))
+    return placed

@@ -23,6 +23,7 @@ from xml.parsers import expat
 
 import numpy as np
 
+from softsim.description import urdf_elements as ue
 from softsim.errors import Location, SoftsimError
 from softsim.source import ROOT_FIELD
 
@@ -226,6 +227,29 @@ def check_inertial(source: UrdfSource, link: ET.Element, where: str, *,
     if solid:
         _check_real_body(source, inertia, f"{where}.inertia", tensor)
     return mass_kg, tensor
+
+
+def repair_inertias(source: UrdfSource) -> tuple[str, ...]:
+    """Replace in ``source`` each link inertia that no body has by the nearest that a body has
+    (:func:`~softsim.description.urdf_elements.nearest_real_inertia`): pybullet would give that
+    link zero rotational inertia instead (its "Bad inertia tensor properties" warning). Returns
+    a note per link replaced, located. pybullet_data's xArm 6 has two such links (link2, link3:
+    the largest principal moment above the sum of the other two by 0.6 % and 13 %)."""
+    notes = []
+    for link in source.root.findall("link"):
+        where = f"link[{link.get('name')}].inertial"
+        inertial = check_inertial(source, link, where)
+        repaired = None if inertial is None or inertial[0] == 0 else ue.nearest_real_inertia(inertial[1])
+        if repaired is None:
+            continue
+        inertia = link.find("inertial").find("inertia")
+        before, after = (", ".join(f"{m:.4g}" for m in np.linalg.eigvalsh(t)) for t in (inertial[1], repaired))
+        for row, column in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
+            inertia.set(f"i{'xyz'[row]}{'xyz'[column]}", ue.number(repaired[row, column]))
+        notes.append(str(source.error(inertia, f"{where}.inertia", f"principal moments {before} kg m2 break the "
+                                      "triangle inequality (pybullet would zero them); using the nearest a body "
+                                      f"can have, {after} kg m2, on the same axes")))
+    return tuple(notes)
 
 
 def _check_real_body(source: UrdfSource, inertia: ET.Element, where: str, tensor: np.ndarray) -> None:

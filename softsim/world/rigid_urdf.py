@@ -69,7 +69,7 @@ def _one_link(source: UrdfSource, folder: Path) -> ET.Element:
     contact = links[root_name].find("contact")
     if contact is not None:
         merged.append(copy.deepcopy(contact))
-    merged.append(_combined_inertial(parts))
+    merged.append(ue.combined_inertial(parts))
     merged.extend(geometry)
     return merged
 
@@ -120,7 +120,7 @@ def _check_one_surface(source: UrdfSource, links: dict[str, ET.Element], root_na
 
 
 def _link_mass(source: UrdfSource, link: ET.Element, name: str,
-               pose: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
+               pose: np.ndarray) -> ue.RigidPart | None:
     """The link's mass (kg), centre of mass (m) and inertia matrix (kg m^2) in the root link's
     frame; None for a link without ``<inertial>`` and without collisions (a frame)."""
     inertial = check_inertial(source, link, f"link[{name}].inertial", solid=True)
@@ -130,26 +130,8 @@ def _link_mass(source: UrdfSource, link: ET.Element, name: str,
                                "<inertial>: pybullet would give it 1 kg; give its mass and inertia")
         return None
     mass_kg, inertia_kg_m2 = inertial
-    frame = pose @ _origin(source, link.find("inertial").find("origin"), f"link[{name}].inertial.origin")
-    rotation = frame[:3, :3]
-    return mass_kg, frame[:3, 3], rotation @ inertia_kg_m2 @ rotation.T
-
-
-def _combined_inertial(parts: list[tuple[float, np.ndarray, np.ndarray]]) -> ET.Element:
-    """The ``<inertial>`` of rigidly joined parts (mass, centre and inertia in one frame): masses
-    summed, inertias moved to the common centre of mass (parallel axes) and summed; the full
-    matrix is written, pybullet finds its principal axes."""
-    mass_kg = sum(mass for mass, _, _ in parts)
-    centre_m = sum(mass * centre for mass, centre, _ in parts) / mass_kg
-    inertia = sum(tensor + mass * (np.dot(centre - centre_m, centre - centre_m) * np.eye(3)
-                                   - np.outer(centre - centre_m, centre - centre_m))
-                  for mass, centre, tensor in parts)
-    element = ET.Element("inertial")
-    element.append(ue.origin(centre_m))
-    ET.SubElement(element, "mass", {"value": ue.number(mass_kg)})
-    ET.SubElement(element, "inertia", {f"i{'xyz'[row]}{'xyz'[column]}": ue.number(inertia[row, column])
-                                       for row in range(3) for column in range(row, 3)})
-    return element
+    return ue.placed_part(mass_kg, inertia_kg_m2, pose @ _origin(source, link.find("inertial").find("origin"),
+                                                                f"link[{name}].inertial.origin"))
 
 
 def _moved_geometry(source: UrdfSource, link: ET.Element, name: str, pose: np.ndarray,
@@ -161,10 +143,7 @@ def _moved_geometry(source: UrdfSource, link: ET.Element, name: str, pose: np.nd
         if part.tag not in ("visual", "collision"):
             continue
         where = f"link[{name}].{part.tag}"
-        placed = copy.deepcopy(part)
-        for origin in placed.findall("origin"):
-            placed.remove(origin)
-        placed.insert(0, ue.origin(*ue.pose_of(pose @ _origin(source, part.find("origin"), f"{where}.origin"))))
+        placed = ue.placed_copy(part, pose @ _origin(source, part.find("origin"), f"{where}.origin"))
         for mesh, placed_mesh in zip(part.iter("mesh"), placed.iter("mesh")):
             placed_mesh.set("filename", str(_mesh_file(source, mesh, f"{where}.geometry.mesh", folder)))
         moved.append(placed)

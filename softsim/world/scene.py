@@ -8,10 +8,11 @@ simulated is only what the scene needs:
   shipped layouts they pass at least 10 cm above the belt and the box rim, so they can touch
   nothing; the palm and the fingers collide. The robot is loaded without self-collision, so
   fingers do not collide with each other.
-- Fixed links are merged into their parents (``URDF_MERGE_FIXED_LINKS``): the palm rides in
-  ``link6``'s compound, the finger roots too and each tip in its last segment, which makes
-  pybullet's step about a quarter cheaper (docs/speed.md). Their frames are kept as fixed poses
-  in their carrier links (``softsim.description.fixed_frames``).
+- Fixed links are merged into their parents, exactly (``softsim.description.fixed_frames``, not
+  pybullet's ``URDF_MERGE_FIXED_LINKS``, which misplaces the parent's mass): the palm rides in
+  ``link6``, the finger roots too and each tip in its last segment, which makes pybullet's step
+  about a quarter cheaper (docs/speed.md). Their frames are kept as fixed poses in their
+  carrier links.
 - The belt is a kinematic plate (``softsim.world.conveyor``): no pybullet call per step.
 - The object is never put to sleep: it rides the belt (docs/world.md, "Sleeping").
 
@@ -38,7 +39,7 @@ import xml.etree.ElementTree as ET
 
 from softsim.atomic_file import write_atomically
 from softsim.description.compiler import CompiledModel, compile_description, compile_file, is_yaml_description
-from softsim.description.fixed_frames import CarriedFrame, carried_frames
+from softsim.description.fixed_frames import CarriedFrame, carried_frames, merge_fixed_links
 from softsim.description.model import (CylinderPalm, FileCalibration, FingerLayout, UrdfArm, check_description,
                                        load_description)
 from softsim.source import file_stamps
@@ -132,8 +133,9 @@ def _files_read(loaded) -> tuple[Path, ...]:
 
 @functools.lru_cache(maxsize=8)
 def scene_urdf_text(compiled: CompiledModel, visuals: bool = True) -> str:
-    """The compiled URDF without the collision shapes of the arm links that can touch nothing;
-    without ``visuals``, without any visual shape either, for when nothing renders or logs the
+    """The compiled URDF with its fixed links merged (:func:`merge_fixed_links`) and without the
+    collision shapes of the arm links that can touch nothing; without ``visuals``, without any
+    visual shape either, for when nothing renders or logs the
     robot (the arm's visual meshes are most of its load, 35 ms of 40; pybullet then reports the
     collision shapes as the visuals). Cached per process: every trial of a batch loads the same
     text, and editing the XML took 14 ms of a trial's set-up."""
@@ -145,12 +147,12 @@ def scene_urdf_text(compiled: CompiledModel, visuals: bool = True) -> str:
         if not visuals:
             for visual in link.findall("visual"):
                 link.remove(visual)
-    return ET.tostring(robot, encoding="unicode")
+    return merge_fixed_links(ET.tostring(robot, encoding="unicode"))
 
 
 def arm_urdf_text(compiled: CompiledModel) -> str:
-    """The compiled URDF without the fingers (every link below the palm) and without any shapes:
-    the planner's kinematic model, on which IK works on the arm's joints alone (the fingers are
+    """The compiled URDF without the fingers (every link below the palm) and without any shapes,
+    its fixed links merged: the planner's kinematic model, on which IK works on the arm's joints alone (the fingers are
     not in the palm's chain, and visual meshes would cost most of the load)."""
     robot = ET.fromstring(compiled.urdf_text)
     joints = robot.findall("joint")
@@ -167,19 +169,19 @@ def arm_urdf_text(compiled: CompiledModel) -> str:
         else:
             for shape in link.findall("collision") + link.findall("visual"):
                 link.remove(shape)
-    return ET.tostring(robot, encoding="unicode")
+    return merge_fixed_links(ET.tostring(robot, encoding="unicode"))
 
 
 def _load_urdf(client: int, urdf_text: str, base_xyz_m) -> int:
-    """Load a robot URDF text (fixed base, fixed links merged) from a temp file named by its
-    content hash."""
+    """Load a robot URDF text (fixed base, its fixed links already merged) from a temp file named
+    by its content hash."""
     digest = hashlib.sha256(urdf_text.encode()).hexdigest()[:16]
     path = Path(tempfile.gettempdir()) / f"softsim-robot-{digest}.urdf"
     if not path.is_file():
         write_atomically(path, urdf_text.encode())
     with silenced(STDOUT_FD):
         return p.loadURDF(str(path), list(base_xyz_m), useFixedBase=True,
-                          flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_MERGE_FIXED_LINKS, physicsClientId=client)
+                          flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
 
 
 def load_arm_body(client: int, compiled: CompiledModel, base_xyz_m) -> int:

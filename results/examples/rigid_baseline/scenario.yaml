@@ -1,4 +1,4 @@
-# inputs sha256 37e29cba786387963257ff1a001282445fcdc0fade4bd7487f85c58c127a8b1d: robot, objects, softsim and pybullet; --resume needs the same
+# inputs sha256 953f2d9ba124a6d65369f237e83cd7c5fead7920b1f13685d446dd817568e7f8: robot, objects, softsim and pybullet; --resume needs the same
 name: rigid_baseline
 seed: 2024
 trials_per_object: 20
