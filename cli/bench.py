@@ -254,15 +254,16 @@ def stability(description, integrators, duration_s, max_rk4_substeps, rk4_tolera
 
 
 @bench.command()
-@click.argument("description", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("description", type=click.Path(dir_okay=False, path_type=Path), required=False)
 @out_option("the CSV and PNG")
 @click.option("--task", "task_scenario", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also run this scenario with each integrator, step and contact-iteration setting (outcomes, slip, place error, real-time factor).")
 @click.option("--task-trials", type=int, default=1, show_default=True,
               help="Trials per object for --task.")
 @click.option("--finger/--no-finger", default=True, show_default=True,
-              help="Run the finger-level trade-off (tradeoff.csv; about a minute); --no-finger runs only --task, "
-                   "which simulates the scenario's own description (DESCRIPTION is then only checked).")
+              help="Run the finger-level trade-off of DESCRIPTION's finger (tradeoff.csv; about a minute); "
+                   "--no-finger runs only --task, which simulates the scenario's own description and needs no "
+                   "DESCRIPTION.")
 def tradeoff(description, out_dir, task_scenario, task_trials, finger):
     """Error against the references (tip-load statics, frequency, damping, contact force and
     penetration on a cylinder) and wall time per simulated second for each integrator x dt x
@@ -270,8 +271,10 @@ def tradeoff(description, out_dir, task_scenario, task_trials, finger):
     pick-and-place scenario too (integrator, step, contact iterations, friction anchors), where
     friction decides (tradeoff_task.csv, and tradeoff_task.png: the report's task panel).
 
-    Example: softsim bench tradeoff descriptions/pneunet3.yaml --task scenarios/quick.yaml
-    --task-trials 3 --no-finger
+    \b
+    Examples:
+      softsim bench tradeoff descriptions/pneunet3.yaml
+      softsim bench tradeoff --task scenarios/quick.yaml --task-trials 3 --no-finger
     """
     from softsim.bench.figures import tradeoff_figure
     from softsim.bench.outputs import format_table, save_figure, write_csv
@@ -281,11 +284,15 @@ def tradeoff(description, out_dir, task_scenario, task_trials, finger):
     from softsim.report.results import read_csv_rows
     from softsim.task.scenario import load_scenario
 
-    finger_model(description)
     if task_trials < 1:
         raise SoftsimError("must be >= 1", field_path="--task-trials")
     if not finger and task_scenario is None:
         raise SoftsimError("--no-finger leaves nothing to run: give --task SCENARIO.yaml", field_path="--no-finger")
+    if finger and description is None:
+        raise SoftsimError("the finger trade-off needs a DESCRIPTION (or run only --task SCENARIO.yaml with "
+                           "--no-finger)", field_path="DESCRIPTION")
+    if description is not None:
+        finger_model(description)
     # loaded before the finger trade-off, so a bad scenario fails now, not after it
     task = load_scenario(task_scenario) if task_scenario is not None else None
     if finger:

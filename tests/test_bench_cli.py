@@ -57,6 +57,7 @@ def test_pressure_deflection_prints_a_table(tmp_path):
         (["frequency", DESCRIPTION, "--damping-ratio", "-0.1"], "--damping-ratio"),
         (["stability", DESCRIPTION, "--duration", "0"], "--duration"),
         (["tradeoff", DESCRIPTION, "--no-finger"], "--no-finger"),
+        (["tradeoff", "--task", str(ROOT / "scenarios" / "quick.yaml")], "DESCRIPTION: the finger trade-off needs"),
         (["tradeoff", DESCRIPTION, "--task", str(ROOT / "README.md")], "document"),
         (["deflection", str(ROOT / "descriptions" / "pneunet3.urdf.xacro"), "--tip-force", "1"],
          "build their stand from a YAML description"),

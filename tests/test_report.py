@@ -354,8 +354,8 @@ def test_bench_task_tradeoff_writes_the_reports_task_panel(tmp_path, monkeypatch
     row = tradeoff.TaskRow("scaled", 1 / 240, 1, 10, True, 5, 4, "missed 1, success 4", 5e-4, 0.02, 7.5)
     monkeypatch.setattr(tradeoff, "task_tradeoff",  # the panel, not the eleven batches behind it
                         lambda scenario, trials: [row, dataclasses.replace(row, friction_anchor=False)])
-    result = CliRunner().invoke(cli, ["bench", "tradeoff", str(ROOT / "descriptions" / "pneunet3.yaml"), "--task",
-                                      str(ROOT / "scenarios" / "quick.yaml"), "--no-finger", "--out", str(tmp_path)])
+    result = CliRunner().invoke(cli, ["bench", "tradeoff", "--task", str(ROOT / "scenarios" / "quick.yaml"),
+                                      "--no-finger", "--out", str(tmp_path)])  # no DESCRIPTION: the task's own
     assert result.exit_code == 0, result.output
     assert (tmp_path / "tradeoff_task.csv").is_file()
     assert (tmp_path / "tradeoff_task.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
