@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -214,3 +215,20 @@ def test_task_tradeoff_row_says_outcomes_accuracy_and_cost():
     assert f"success {row.successes}" in row.outcomes and row.successes >= 1
     assert 0 <= row.median_slip_m < 0.05 and 0 <= row.median_place_error_m < 0.2
     assert row.real_time_factor > 0
+
+
+@pytest.mark.parametrize("tip_m, to_scale", [(0.03, True), (6e-5, False)])
+def test_a_deflection_figure_is_to_scale_unless_the_deflection_would_be_a_flat_line(tip_m, to_scale):
+    from softsim.bench.figures import deflection_figure
+    from softsim.bench.measurements import Deflection
+
+    shape = tuple((x, tip_m * (x / 0.1) ** 2) for x in np.linspace(0.0, 0.1, 11))
+    result = Deflection(tip_position_m=(0.1, tip_m, 0.0), tip_angle_rad=0.0, length_m=0.1, EI_Nm2=5e-3, alpha=0.1,
+                        tip_force_n=0.05, pressure_pa=0.0, reference_tip_m=(0.1, tip_m), reference_tip_angle_rad=0.0,
+                        tip_error_m=1e-9, shape_m=shape, reference_shape_m=shape, settle_time_s=1.0, max_time_s=10.0,
+                        wall_s=0.1, integrator="scaled", dt_s=1 / 240, substeps=1, segments=10)
+    axes = deflection_figure(result).axes[0]
+    low, high = axes.get_ylim()
+    assert (axes.get_aspect() == 1.0) == to_scale
+    assert high - low < 2 * tip_m * 1e3  # the curve fills the height either way (mm)
+    assert "1e-06 mm" in axes.get_title()  # a tiny error is not rounded to 0.000

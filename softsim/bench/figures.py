@@ -10,6 +10,12 @@ from matplotlib.figure import Figure
 from softsim.bench.measurements import Deflection, Vibration
 
 
+TRUE_SCALE_MIN_RATIO = 0.1
+"""A deflection figure is drawn to scale (equal axes) when the curve's deflection spans at least
+this fraction of its length; a smaller one is stretched across so that it can be seen (a 0.07 mm
+deflection of a 100 mm finger drawn to scale is a flat line in a plot one pixel high)."""
+
+
 def deflection_figure(result: Deflection) -> Figure:
     """The finger's centreline at rest against the reference curve, in mm."""
     figure = Figure(figsize=(5.5, 4.5))
@@ -19,14 +25,17 @@ def deflection_figure(result: Deflection) -> Figure:
     label = "elastica" if result.pressure_pa == 0 else "calibrated bend along the finger"  # an arc when uniform
     axes.plot(reference[:, 0], reference[:, 1], "k-", lw=1.5, label=label)
     axes.plot(shape[:, 0], shape[:, 1], "o-", ms=4, label=f"softsim ({result.integrator})")
-    axes.set_aspect("equal")
+    points = np.concatenate([reference, shape])
+    true_scale = np.ptp(points[:, 1]) >= TRUE_SCALE_MIN_RATIO * np.ptp(points[:, 0])
+    if true_scale:
+        axes.set_aspect("equal")
     axes.set_xlabel("x along the unbent finger (mm)")
-    axes.set_ylabel("y, deflection (mm)")
+    axes.set_ylabel("y, deflection (mm)" if true_scale else "y, deflection (mm, stretched)")
     load = (f"alpha = {result.alpha:.3g}" if result.pressure_pa == 0
             else f"{result.pressure_pa / 1e3:.3g} kPa")
-    axes.set_title(f"{load}: tip error {result.tip_error_m * 1e3:.3f} mm "
-                   f"({100 * result.tip_error_m / result.length_m:.3f} % of L)")
-    axes.legend()
+    axes.set_title(f"{load}: tip error {result.tip_error_m * 1e3:.3g} mm "
+                   f"({100 * result.tip_error_m / result.length_m:.3g} % of L)")
+    axes.legend(loc="best")
     return figure
 
 
