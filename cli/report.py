@@ -12,17 +12,19 @@ import click
 @click.option("--markdown", is_flag=True, help="Also write report.md (images linked, not embedded).")
 @click.option("--gif", is_flag=True, help="Also render an animated GIF of the chosen trial (slower).")
 @click.option("--baseline", "baseline_dir", type=click.Path(path_type=Path, file_okay=False, exists=True),
-              help="Results folder of the rigid-gripper baseline (default: RESULTS_DIR/rigid if present).")
-@click.option("--trial", type=int, help="Logged trial shown in the inner-force and snapshot sections "
-                                        "(default: the first log).")
+              help="Results folder to compare with, e.g. the rigid-gripper baseline (default: RESULTS_DIR/rigid "
+                   "if present); each is named by its scenario's robot.integrator.")
+@click.option("--trial", type=int, help="Logged trial shown in the inner-force and snapshot sections: only "
+                                        "logs/TRIAL.mcap is read (default: the first readable log).")
 @click.option("--bench", "bench_dir", type=click.Path(path_type=Path, file_okay=False),
               help="Folder of bench CSVs (default: RESULTS_DIR/../bench).")
 @click.option("--no-snapshots", is_flag=True, help="Skip re-running the trial for its snapshots.")
 def report_command(results_dir: Path, markdown: bool, gif: bool, baseline_dir: Path | None, trial: int | None,
                    bench_dir: Path | None, no_snapshots: bool) -> None:
-    """Write RESULTS_DIR/report.html (self-contained) and the PNGs it uses.
+    """Write RESULTS_DIR/report.html (self-contained) and the PNGs it uses, removing the report
+    files of an earlier run that this one does not write.
 
-    Success per object with 95 % Wilson intervals (and the rigid baseline), outcomes, the
+    Success per object with 95 % Wilson intervals (and a baseline's), outcomes, the
     calibration curve, inner force over a logged trial, phase snapshots and the bench trade-off.
     """
     from softsim.report.document import build_report

@@ -1,11 +1,14 @@
-# The default task (conveyor_pick_place.yaml) with a rigid gripper of the same geometry: every
-# soft joint is servoed to its rest angle (integrator: rigid), to show what compliance buys.
+# The default task (conveyor_pick_place.yaml) with a rigid gripper of the same geometry, to show
+# what compliance buys: each finger one rigid jaw hinged at its root (one segment, its joint at
+# the root), servoed to the calibrated bend and stalling, where something blocks it, at the
+# moment the soft finger's root exerts at full pressure (integrator: rigid).
 name: rigid_baseline
 seed: 2024
 trials_per_object: 20
 robot:
   description: ../descriptions/pneunet3.yaml
-  integrator: rigid   # soft joints servoed to their rest angle: a rigid gripper of the same geometry
+  integrator: rigid   # each finger's one joint servoed to its rest angle
+  overrides: {segments: 1, joint_placement: ends}
   dt_s: 0.004166666666666667
   solver_iterations: 10
   finger_friction: 1.0

@@ -273,3 +273,59 @@ def test_a_finger_with_a_profile_can_be_cut_into_other_segments_by_the_benches(t
                          overrides=FingerOverrides(segments=12))
     shares = [t.bend_share for t in read_soft_tags(model.urdf_text)[0] if t.dof == "bend"]
     assert len(shares) == 12 and sum(shares) == pytest.approx(1.0)
+
+
+def _xarm_description(tmp_path, fingers: str, channel: str) -> Path:
+    path = tmp_path / "robot.yaml"
+    path.write_text(
+        "name: r\narm: {kind: urdf, path: 'pybullet_data:xarm/xarm6_robot.urdf', flange_link: link6}\n"
+        f"gripper: {{fingers: {fingers}}}\n"
+        f"actuation:\n  channels:\n    - {channel}\n"
+    )
+    return path
+
+
+def _notes_about(model, field: str) -> list[str]:
+    return [note for note in model.notes if f": {field}: " in note]
+
+
+@pytest.mark.parametrize("max_pressure_pa, noted", [(60000.0, False), (90000.0, True)])
+def test_a_channel_driven_past_its_calibration_data_is_noted(tmp_path, max_pressure_pa, noted):
+    """pneunet_default.yaml rests on data up to 60 kPa (pressure_range_pa): more is extrapolation."""
+    calibration = DESCRIPTIONS / "calibration" / "pneunet_default.yaml"
+    path = _xarm_description(tmp_path, "{count: 2, template: {segments: 2}}",
+                             f"{{name: c, max_pressure_pa: {max_pressure_pa}, calibration: {{file: '{calibration}'}}}}")
+    notes = _notes_about(compile_file(path), "actuation.channels[0].max_pressure_pa")
+    column = path.read_text().splitlines()[5].index(str(max_pressure_pa)) + 1
+    assert notes == ([f"{path}:6:{column}: actuation.channels[0].max_pressure_pa: the map is extrapolated from 60 kPa to "
+                      f"90 kPa: calibration file '{calibration}' was fitted to data up to 60 kPa (its "
+                      "pressure_range_pa)"] if noted else [])
+
+
+@pytest.mark.parametrize("segments, links", [(40, 126), (60, 186)])
+def test_a_robot_past_pybullets_link_limit_is_noted_at_compile(tmp_path, segments, links):
+    """check passed 3 fingers x 60 segments that every scenario then refused: the merged robot has
+    one link per movable joint (6 + 180), pybullet reports at most 128."""
+    from softsim.description.fixed_frames import merge_fixed_links
+
+    path = _xarm_description(tmp_path, f"{{count: 3, template: {{segments: {segments}}}}}",
+                             "{name: c, max_pressure_pa: 5.0e4, calibration: {model: poly1, parameters: [4.0e-5]}}")
+    model = compile_file(path)
+    notes = _notes_about(model, "document")
+    if links <= 128:
+        assert notes == []
+        return
+    assert notes == [f"{path}:1:1: document: the robot has {links} links once fixed links are merged (180 soft "
+                     "joints): a scene cannot load more than 128 (pybullet reports the state of at most 128 links "
+                     "per body); use fewer segments, DOFs or fingers"]
+    import pybullet as p
+
+    merged = tmp_path / "merged.urdf"
+    merged.write_text(merge_fixed_links(model.urdf_text))
+    with _quiet_stdout():
+        client = p.connect(p.DIRECT)
+    try:
+        body = p.loadURDF(str(merged), useFixedBase=True, physicsClientId=client)
+        assert p.getNumJoints(body, physicsClientId=client) == links  # what a scene counts
+    finally:
+        p.disconnect(client)

@@ -37,7 +37,8 @@ finger = st.fixed_dictionaries(
         "width_m": st.floats(min_value=0.005, max_value=0.03),
         "thickness_m": st.floats(min_value=0.005, max_value=0.03),
         "segments": st.integers(min_value=1, max_value=15),
-        "dofs": st.lists(st.sampled_from(DOFS), min_size=1, max_size=4, unique=True),
+        # a finger needs its bend DOF (its channel's air acts on nothing else); any others beside it
+        "dofs": st.lists(st.sampled_from(DOFS[1:]), max_size=3, unique=True).map(lambda rest: ["bend", *rest]),
         "joint_placement": st.sampled_from(["midpoint", "ends"]),
         "material": st.fixed_dictionaries(
             {

@@ -2,16 +2,20 @@
 
 The scene is built here from the shipped description and world parts (robot, conveyor, box, one
 object), and a small loop drives the observer in the order the trial loop does (on_start,
-on_sample per sample period, on_event, on_end from a ``finally``).
+on_sample per sample period, on_event, on_end from a ``finally``, the client still connected);
+a few tests run real trials (``run_trial``, ``run_batch``) for what only the trial loop shows.
 """
 
 from __future__ import annotations
 
+import csv
 import dataclasses
-
 import functools
+import importlib.metadata
+import io
 import json
 import os
+import platform
 import subprocess
 import sys
 from pathlib import Path
@@ -34,9 +38,12 @@ from softsim.log.colour_scale import ColourScale
 from softsim.log.mcap_log import McapTrialLogger
 from softsim.log.mcap_read import read_trial_log
 from softsim.physics.guard import Diverged
-from softsim.physics.soft_joints import build_table, link_indices_by_name
+from softsim.physics.soft_joints import build_table, link_indices_by_name, movable_joints
 from softsim.physics.solver import SoftJointSolver, SolverSettings
+from softsim.task.batch import run_batch
 from softsim.task.observer import SceneView, TrialInfo, sample_steps
+from softsim.task.scenario import load_scenario
+from softsim.task.trial import TrialSpec, run_trial
 from softsim.world.box import Box, BoxSpec
 from softsim.world.conveyor import Conveyor, ConveyorSpec
 from softsim.quiet_output import STDOUT_FD, silenced
@@ -71,13 +78,16 @@ def build_scene(urdf_dir: Path, integrator: str = "scaled") -> SceneView:
 
 def drive(scene: SceneView, observer, steps: int, record=None, fail_at_step: int | None = None,
           end: bool = True) -> None:
-    """Step the scene under ``observer`` as the trial loop does; ``record(i, scene)`` sees each sample."""
+    """Step the scene under ``observer`` as the trial loop does; ``record(i, scene)`` sees each
+    sample's state: the start state (the logger's first sample), then each ``on_sample``'s."""
     info = TrialInfo(trial=0, object_name="dwarf", seed=7, scenario_name="log_test",
                      metadata={"scenario_yaml": "name: log_test\nseed: 7\n"})
+    if record is not None:
+        record(0, scene)
     observer.on_start(info, scene)
     outcome, reason = "error", "interrupted"
     next_sample_s = observer.sample_period_s
-    sample = 0
+    sample = 1
     try:
         scene.solver.channels.command([PRESSURE_PA] * 3)
         observer.on_event(0.0, "approach", "pressure command 30 kPa")
@@ -118,7 +128,8 @@ def read_all(path: Path):
 
 @pytest.fixture(scope="module")
 def logged_trial(tmp_path_factory):
-    """A 1 s trial logged at 30 Hz, with the simulation's own values recorded at each sample."""
+    """A 1 s trial logged at 30 Hz, with the simulation's own values recorded at each sample
+    (the start state at t = 0, then 30 samples, the last at the end: no extra end sample)."""
     folder = tmp_path_factory.mktemp("log")
     scene = build_scene(folder)
     logger = McapTrialLogger(folder / "trial_0000.mcap", sample_period_s=1.0 / 30.0)
@@ -149,7 +160,7 @@ def test_every_channel_is_written_with_foxglove_schemas(logged_trial):
                             "/joint_states": "foxglove.JointStates", "/pressure": "softsim.ChannelPressures",
                             "/events": "foxglove.Log"}
     samples = len(expected)
-    assert samples == logger.samples_written == 30
+    assert samples == logger.samples_written == 1 + 30  # the start state and 30 periodic samples
     for topic in ("/tf", "/scene", "/joint_states", "/pressure"):
         assert len(messages[topic]) == samples
     assert summary is not None and summary.statistics.message_count == 4 * samples + len(messages["/events"])
@@ -178,7 +189,7 @@ def test_tf_holds_every_link_and_object_and_a_segment_pose(logged_trial):
         true_position, true_orientation = expected[k]["segment_pose"]
         assert np.allclose(position, true_position, atol=1e-6)
         assert abs(abs(np.dot(orientation, true_orientation)) - 1.0) < 1e-6  # pybullet rounds to float32
-        assert messages["/tf"][k][0] == round((k + 1) * DT_S * 8 * 1e9)  # 240 Hz sampled at 30 Hz
+        assert messages["/tf"][k][0] == round(k * DT_S * 8 * 1e9)  # t = 0, then 240 Hz sampled at 30 Hz
     assert not np.allclose(expected[0]["segment_pose"][0], expected[-1]["segment_pose"][0], atol=1e-4)
 
 
@@ -361,7 +372,7 @@ def test_diverged_trial_leaves_a_complete_readable_file(tmp_path):
         p.disconnect(scene.client)
     messages, metadata, summary = read_all(logger.path)
     assert summary is not None and summary.chunk_indexes  # the summary was written
-    assert len(messages["/joint_states"]) == 50
+    assert len(messages["/joint_states"]) == 1 + 50  # the start state, then every step (the last is the end state)
     assert metadata["outcome"]["outcome"] == "diverged"
     last = messages["/events"][-1][2]
     assert last.message.startswith("outcome: diverged") and last.level == 4  # ERROR
@@ -380,6 +391,139 @@ def test_real_divergence_of_the_euler_baseline_is_logged(tmp_path):
     assert log.events[-1][1].startswith("outcome: diverged")
 
 
+def movable_joint_states(scene: SceneView) -> np.ndarray:
+    """Position, velocity of every movable joint of the robot (the log's joint order), from pybullet."""
+    states = p.getJointStates(scene.robot, movable_joints(scene.client, scene.robot), physicsClientId=scene.client)
+    return np.array([(s[0], s[1]) for s in states])
+
+
+def test_start_and_end_states_are_logged_off_the_period_grid(tmp_path):
+    # 250 steps at 240 Hz sampled every 8 steps: periodic samples at steps 8 ... 248, the trial ends at 250
+    scene = build_scene(tmp_path)
+    try:
+        logger = McapTrialLogger(tmp_path / "ends.mcap", sample_period_s=1.0 / 30.0)
+        start = movable_joint_states(scene)
+        drive(scene, logger, steps=250)
+        end, end_time_s = movable_joint_states(scene), scene.solver.time_s
+        end_torque, end_pressure = scene.solver.elastic_torque(), scene.solver.channels.pressure_pa.copy()
+    finally:
+        p.disconnect(scene.client)
+    messages, metadata, _ = read_all(logger.path)
+    grid = [round(k * 8 * DT_S * 1e9) for k in range(1, 32)]
+    for topic in ("/tf", "/scene", "/joint_states", "/pressure"):
+        assert [t for t, _, _ in messages[topic]] == [0, *grid, round(end_time_s * 1e9)], topic
+    assert logger.samples_written == 1 + 31 + 1
+    assert float(metadata["softsim"]["sample_period_s"]) == 8 * DT_S  # the period is still the period
+    assert "off the period grid" in metadata["softsim"]["samples"]
+    log = read_trial_log(logger.path)
+    assert np.array_equal(log.joint_position[0], start[:, 0]) and np.array_equal(log.joint_velocity[0], start[:, 1])
+    assert np.array_equal(log.joint_position[-1], end[:, 0]) and np.array_equal(log.joint_velocity[-1], end[:, 1])
+    assert not np.allclose(log.joint_position[-1], log.joint_position[-2], rtol=0, atol=1e-9)  # a state of its own
+    assert np.array_equal(log.efforts_of(scene.solver.table.names)[-1], end_torque)
+    assert [log.pressure_pa[c.name][-1] for c in scene.solver.table.channels] == end_pressure.tolist()
+    assert log.time_s[0] == 0.0 and log.time_s[-1] == pytest.approx(end_time_s, abs=1e-9)
+
+
+def test_the_state_a_trial_diverged_in_is_logged(tmp_path):
+    # euler diverges in the first step here, long before the first 30 Hz sample
+    scene = build_scene(tmp_path, integrator="euler")
+    try:
+        logger = McapTrialLogger(tmp_path / "euler.mcap", sample_period_s=1.0 / 30.0)
+        drive(scene, logger, steps=2400)
+        diverged, diverged_at_s = movable_joint_states(scene), scene.solver.time_s
+    finally:
+        p.disconnect(scene.client)
+    log = read_trial_log(logger.path)
+    assert log.complete and log.outcome == "diverged"
+    assert 0.0 < diverged_at_s < 1.0 / 30.0
+    assert log.time_s.tolist() == [0.0, pytest.approx(diverged_at_s, abs=1e-9)]
+    np.testing.assert_array_equal(log.joint_position[-1], diverged[:, 0])  # as pybullet holds it (NaN too)
+    np.testing.assert_array_equal(log.joint_velocity[-1], diverged[:, 1])
+    assert np.abs(log.joint_velocity[-1]).max() > 1000.0  # past the guard's bound: the state it diverged in
+
+
+def test_an_end_state_pybullet_cannot_give_is_said_and_the_file_still_closes(tmp_path):
+    scene = build_scene(tmp_path)
+    logger = McapTrialLogger(tmp_path / "lost.mcap", sample_period_s=1.0 / 30.0)
+    drive(scene, logger, steps=20, end=False)  # samples at 0, 8 and 16 steps; the end (20) is off the grid
+    p.disconnect(scene.client)
+    logger.on_end("error", "client lost", {})
+    log = read_trial_log(logger.path)
+    assert log.complete and log.outcome == "error" and len(log.time_s) == 3
+    assert any(message.startswith("end state not logged: pybullet") for _, message in log.events)
+
+
+@pytest.fixture(scope="module")
+def quick_scenario():
+    return load_scenario(ROOT / "scenarios" / "quick.yaml")
+
+
+@pytest.fixture(scope="module")
+def logged_batch(quick_scenario, tmp_path_factory):
+    """One real trial (quick, the dwarf) run by ``run_batch``, logged as ``softsim run`` logs it."""
+    scenario = quick_scenario.model_copy(update={
+        "objects": quick_scenario.objects[:1],
+        "logging": quick_scenario.logging.model_copy(update={"mcap_trials": "all"})})
+    out = tmp_path_factory.mktemp("batch")
+    run_batch(scenario, out, progress=False, trials=1)
+    [row] = list(csv.DictReader(io.StringIO((out / "trials.csv").read_text())))
+    return out, row, read_trial_log(out / "logs" / "0.mcap")
+
+
+def test_a_real_trial_is_logged_from_t0_to_the_end_trials_csv_gives(logged_batch):
+    _, row, log = logged_batch
+    assert log.complete and log.outcome == row["outcome"]
+    end_s = float(row["sim_time_s"])  # 6 significant digits
+    for times in (log.time_s, log.pressure_time_s):
+        assert times[0] == 0.0 and times[-1] == pytest.approx(end_s, rel=1e-5)
+    assert end_s - log.time_s[-2] < float(log.metadata["softsim"]["sample_period_s"]) + 1e-9
+
+
+def test_a_real_diverged_trial_logs_the_state_it_diverged_in(quick_scenario, tmp_path):
+    robot = quick_scenario.robot.model_copy(update={"integrator": "euler"})
+    scenario = quick_scenario.model_copy(update={"robot": robot})
+    logger = McapTrialLogger(tmp_path / "euler.mcap", sample_period_s=1.0 / 30.0)
+    result = run_trial(scenario, TrialSpec(0, 0, scenario.object_labels[0], 5), [logger])
+    assert result.outcome == "diverged" and result.sim_time_s < 1.0 / 30.0
+    log = read_trial_log(logger.path)
+    dt_s = scenario.robot.dt_s  # the trial loop samples after its first step, then every period
+    assert log.time_s.tolist() == [0.0, pytest.approx(dt_s, abs=1e-9), pytest.approx(result.sim_time_s, abs=1e-9)]
+    assert np.abs(log.joint_velocity[-1]).max() > 1000.0
+
+
+def test_a_batch_log_names_its_versions_and_inputs_and_reruns_to_the_same_row(logged_batch, tmp_path):
+    out, row, log = logged_batch
+    record = log.metadata["softsim"]
+    first_line = (out / "scenario.yaml").read_text().splitlines()[0]
+    assert first_line.startswith(f"# inputs sha256 {record['inputs_sha256']}: ")
+    assert record["version"] == softsim.__version__
+    assert record["pybullet_version"] == importlib.metadata.version("pybullet")
+    assert record["numpy_version"] == np.__version__ and record["python_version"] == platform.python_version()
+    assert set(log.metadata["scenario"]) == {"object", "integrator", "scenario_yaml"}
+    # the log alone reruns the trial, as docs/logging.md says
+    path = tmp_path / "from_log.yaml"
+    path.write_text(log.metadata["scenario"]["scenario_yaml"])
+    scenario = load_scenario(path)
+    spec = TrialSpec(int(record["trial"]), scenario.object_labels.index(record["object"]), record["object"],
+                     int(record["seed"]))
+    again = run_trial(scenario, spec).row()
+    expected = dict(row)
+    del again["wall_time_s"], expected["wall_time_s"]
+    assert again == expected
+
+
+def test_a_logger_made_directly_writes_no_inputs_fingerprint_unless_given(tmp_path):
+    scene = build_scene(tmp_path)
+    try:
+        for given in (None, "ab" * 32):
+            logger = McapTrialLogger(tmp_path / f"{given}.mcap", sample_period_s=0.0, inputs_sha256=given)
+            drive(scene, logger, steps=1)
+            record = read_trial_log(logger.path).metadata["softsim"]
+            assert record.get("inputs_sha256") == given and record["pybullet_version"]
+    finally:
+        p.disconnect(scene.client)
+
+
 def write_and_die(folder: str) -> None:
     """Log 60 samples in small chunks, then end the process without on_end (as a kill would)."""
     scene = build_scene(Path(folder))
@@ -394,7 +538,7 @@ def test_log_of_a_killed_process_is_readable_up_to_its_last_chunk(tmp_path):
     assert result.returncode == 1, result.stderr.decode()[-2000:]
     log = read_trial_log(tmp_path / "killed.mcap")
     assert not log.complete and log.outcome is None
-    assert 10 <= len(log.time_s) <= 60
+    assert 10 <= len(log.time_s) <= 1 + 60
     assert log.metadata["softsim"]["version"] == softsim.__version__
     assert log.events and log.events[0][1].startswith("approach")
 

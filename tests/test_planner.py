@@ -52,7 +52,7 @@ def _palm_at(robot, q_rad):
 
 
 def _waypoints(scenario, index: int, kinematics) -> list[Waypoint]:
-    geometry = task_geometry(scenario, index, object_spec(scenario.objects[index]), kinematics.robot.tip_depth_m)
+    geometry = task_geometry(scenario, index, object_spec(scenario.objects[index]))
     return [getattr(geometry, f.name) for f in dataclasses.fields(geometry)]
 
 
@@ -166,3 +166,55 @@ def test_an_arm_joint_without_effort_is_a_clear_error(tmp_path):
     assert result.exit_code == 2 and "Traceback" not in result.output
     assert "robot.yaml:" in result.output and ": arm.path: arm joint 'joint2' has effort 0" in result.output
     assert "arm.joints.joint2.effort_nm" in result.output
+
+
+def _with_description(scenario, tmp_path, old: str, new: str, source: str = "pneunet3.yaml"):
+    """The scenario on a copy of a shipped description with one edit."""
+    descriptions = Path(__file__).resolve().parent.parent / "descriptions"
+    if not (tmp_path / "calibration").exists():
+        (tmp_path / "calibration").symlink_to(descriptions / "calibration")
+    text = (descriptions / source).read_text()
+    assert old in text
+    (tmp_path / source).write_text(text.replace(old, new))
+    robot = scenario.robot.model_copy(update={"description": str(tmp_path / source)})
+    return scenario.model_copy(update={"robot": robot})
+
+
+def _fingertip_centre(robot, q_rad) -> np.ndarray:
+    from softsim.description.fixed_frames import carried_frames
+    from softsim.world.scene import frame_pose
+
+    _palm_at(robot, q_rad)
+    frames = carried_frames(robot.compiled.urdf_text)
+    links = {p.getJointInfo(robot.body, j, physicsClientId=robot.client)[12].decode(): j
+             for j in range(p.getNumJoints(robot.body, physicsClientId=robot.client))}
+    tips = [frames[name] for name in frames if name.endswith("_tip")]
+    return np.mean([frame_pose(robot.client, robot.body, links[t.carrier], t)[0] for t in tips], axis=0)
+
+
+def test_the_fingertips_reach_the_tcp_whatever_the_palm_is_turned_to_at_the_arms_zero(quick, tmp_path):
+    """The tip depth was read along the world's z with the arm at zero: a gripper mounted tilted
+    on the flange (or an arm whose flange is not down at zero) put its fingertips 15 mm off."""
+    scenario = _with_description(quick, tmp_path, "rpy_rad: [3.141592653589793, 0.0, 0.0]",
+                                 "rpy_rad: [3.141592653589793, 0.5, 0.0]")
+    kinematics = planner._kinematics(scenario.robot, scenario.world.gravity_m_s2)
+    client = connect(scenario.robot.dt_s, scenario.world.gravity_m_s2)
+    robot = load_robot(client, compile_robot(scenario.robot), scenario.robot.base_xyz_m, scenario.robot.pad_contact())
+    waypoint = _waypoints(scenario, 0, kinematics)[1]  # the grasp
+    q = kinematics.reach_anyhow(waypoint, kinematics.home_rad)
+    np.testing.assert_allclose(_fingertip_centre(robot, q), waypoint.tcp_xyz_m, rtol=0.0, atol=1e-5)
+    p.disconnect(physicsClientId=client)
+
+
+def test_an_arm_the_home_pose_does_not_suit_plans_from_restarts(quick):
+    """The shipped UR5 (DH) description: from the xArm's home pose its first waypoint's IK does
+    not converge; the planner tries fixed restarts and every object's plan is made."""
+    descriptions = Path(__file__).resolve().parent.parent / "descriptions"
+    robot = quick.robot.model_copy(update={"description": str(descriptions / "two_finger_dh.yaml")})
+    scenario = quick.model_copy(update={"robot": robot})
+    kinematics = planner._kinematics(scenario.robot, scenario.world.gravity_m_s2)
+    first = _waypoints(scenario, 0, kinematics)[0]
+    _, position_error, _ = kinematics.solve(first, kinematics.home_rad)
+    assert position_error > planner.IK_TOLERANCE_M  # the case the restarts are for
+    for index in range(len(scenario.objects)):
+        planner.plan_for(scenario, index)

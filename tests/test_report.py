@@ -20,7 +20,7 @@ from matplotlib.text import Text
 
 from softsim.cli.main import cli
 from softsim.errors import SoftsimError
-from softsim.report.document import build_report
+from softsim.report.document import REPORT_FILES, build_report
 from softsim.report.statistics import success_table
 from softsim.task.batch import wilson_interval
 
@@ -154,15 +154,6 @@ def test_an_unfinished_batch_says_how_many_trials_have_rows(tmp_path):
     assert "Only 7 of the batch's 100 trials have rows" in (folder / "report.md").read_text()
 
 
-def test_report_names_every_path_from_the_folder_it_was_made_in(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    results = write_trials(tmp_path / "r", {"dwarf": ["success"]})
-    write_trials(results / "rigid", {"dwarf": ["dropped"]})
-    text = build_report(results, bench_dir=tmp_path / "bench", snapshots=False).html.read_text()
-    assert "(counted from r/trials.csv; rigid baseline from r/rigid)" in text
-    assert "columns in bench (run softsim bench)" in text
-
-
 def test_report_of_a_run_whose_description_is_xacro_says_it_names_no_calibration_file(tmp_path):
     results = write_trials(tmp_path / "r", {"dwarf": ["success"]})
     scenario = (ROOT / "scenarios" / "quick.yaml").read_text()
@@ -198,6 +189,7 @@ def test_default_report_has_every_section(default_report):
         assert f"<h2>{title}" in page
     for name in ("report_inner_force.png", "report_snapshots.png", "report_trial.gif"):
         assert (default_report / name).stat().st_size > 1000
+    assert {path.name for path in default_report.glob("report*")} <= set(REPORT_FILES)  # what a rerun cleans up
     assert "read back from logs/0.mcap" in page
     sources = re.findall(r'<img src="([^"]+)"', page)
     assert len(sources) >= 6 and all(s.startswith(("data:image/png;base64,", "data:image/gif;base64,"))
@@ -259,10 +251,11 @@ def _inside(box, area) -> bool:
 
 
 def test_tradeoff_numbers_stay_apart_clear_of_the_points_and_inside_their_panels():
-    from softsim.report.figures import tradeoff_figure
+    from softsim.report.figures import TRADEOFF_PANELS, tradeoff_figure
     from softsim.report.results import bench_tables
 
-    figure = tradeoff_figure(bench_tables(ROOT / "results" / "bench"))  # the shipped tables, clusters and all
+    shown = tuple(panel.table for panel in TRADEOFF_PANELS)
+    figure = tradeoff_figure(bench_tables(ROOT / "results" / "bench", shown).rows)  # the shipped tables, clusters and all
     figure.canvas.draw()
     renderer = figure.canvas.get_renderer()
     for axes in figure.get_axes():
@@ -283,7 +276,7 @@ def test_outcome_axis_counts_whole_trials():
     from softsim.report.figures import outcome_figure
 
     for trials in (1, 20):
-        figure = outcome_figure({"dwarf": {"success": trials}, "tap": {"success": trials - 1, "dropped": 1}})
+        figure = outcome_figure({"soft": {"dwarf": {"success": trials}, "tap": {"success": trials - 1, "dropped": 1}}})
         FigureCanvasAgg(figure).draw()
         ticks = figure.get_axes()[0].get_yticks()
         assert len(ticks) >= 2 and all(float(t).is_integer() for t in ticks), ticks

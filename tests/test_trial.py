@@ -235,3 +235,53 @@ def test_a_trial_naming_an_object_the_scenario_has_not_is_a_clear_error():
 
     with pytest.raises(SoftsimError, match="names object 9, and the scenario has 5"):
         run_trial(load_scenario(QUICK), TrialSpec(trial=9, object_index=9, object_name="x", seed=1))
+
+
+def _description_copy(tmp_path, old: str, new: str, name: str) -> Path:
+    """A copy of pneunet3.yaml with one edit, next to the calibration folder it names."""
+    (tmp_path / "calibration").symlink_to(ROOT / "descriptions" / "calibration")
+    text = (ROOT / "descriptions" / "pneunet3.yaml").read_text()
+    assert old in text
+    (tmp_path / name).write_text(text.replace(old, new))
+    return tmp_path / name
+
+
+def test_finger_names_with_underscores_are_fingers_in_contact(quick, tmp_path):
+    """A finger is its root's subtree, not the text before a name's first '_': fingers named
+    f_0.. had no pad contact and their touches were not counted (every grasp 'dropped')."""
+    description = _description_copy(tmp_path, "    count: 3 ", "    names: [f_0, f_1, f_2]\n    count: 3 ",
+                                    "underscores.yaml")
+    scenario = quick.model_copy(update={"robot": quick.robot.model_copy(update={"description": str(description)})})
+    result = run_trial(scenario, _spec(scenario, 0))
+    assert result.outcome == "success", result.reason
+
+
+def test_the_rigid_baseline_is_rigid_jaws_that_grasp(tmp_path):
+    """scenarios/rigid_baseline.yaml: one rigid jaw per finger on one servo picks the dwarf (a
+    rigid gripper is a gripper); the same servos on a 10-segment chain folded into a zigzag on
+    contact and missed every object, so a scenario asking for that is refused, saying why."""
+    from softsim.errors import SoftsimError
+
+    rigid = load_scenario(ROOT / "scenarios" / "rigid_baseline.yaml")
+    assert rigid.robot.overrides.segments == 1 and rigid.robot.overrides.joint_placement == "ends"
+    result = run_trial(rigid, _spec(rigid, 0))
+    assert result.outcome == "success", result.reason
+    chain = (ROOT / "scenarios" / "rigid_baseline.yaml").read_text().replace(
+        "  overrides: {segments: 1, joint_placement: ends}\n", "").replace(
+        "../descriptions/pneunet3.yaml", str(ROOT / "descriptions" / "pneunet3.yaml"))
+    (tmp_path / "chain.yaml").write_text(chain)
+    with pytest.raises(SoftsimError, match=r"robot.integrator: the rigid baseline needs one segment per finger"):
+        load_scenario(tmp_path / "chain.yaml")
+
+
+def test_an_observer_failing_at_the_end_keeps_no_other_from_closing(quick):
+    """Each observer's on_event and on_end run, then the client closes, though the first raises."""
+    class Failing(Witness):
+        def on_end(self, outcome, reason, metrics):
+            raise OSError("disk full")
+
+    failing, witness = Failing(), Witness()
+    with pytest.raises(OSError, match="disk full"):
+        run_trial(quick, _spec(quick, 0), observers=[failing, witness])
+    assert witness.ends == ["success"] and witness.events[-1][1] == "outcome"
+    assert not p.isConnected(physicsClientId=witness.scene.client)

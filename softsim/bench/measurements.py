@@ -100,10 +100,10 @@ def deflection(model: FingerModel, settings: SolverSettings, tip_force_n: float 
 class Vibration:
     """A small free bending vibration of the finger and the Euler-Bernoulli frequency."""
 
-    frequency_hz: float
+    frequency_hz: float  # damped, of the fitted first mode (fitted_first_mode)
     euler_bernoulli_hz: float
     predicted_hz: float  # the solver's linearised first mode with the inertia it uses
-    damping_ratio: float  # from the logarithmic decrement of successive peaks
+    damping_ratio: float  # of the fitted first mode
     time_s: np.ndarray
     tip_y_m: np.ndarray
     wall_s: float
@@ -126,46 +126,64 @@ def free_vibration(model: FingerModel, settings: SolverSettings, duration_s: flo
             tip_y[k] = rig.tip_position_m()[1]
         wall = time.perf_counter() - start
         predicted = float(solver.first_frequency_hz[0])
+    frequency_hz, damping_ratio = fitted_first_mode(times, tip_y)
     return Vibration(
-        frequency_hz=_frequency_from_crossings(times, tip_y),
+        frequency_hz=frequency_hz,
         euler_bernoulli_hz=references.cantilever_frequency_hz(ei, model.mass_per_length_kg_m, length),
-        predicted_hz=predicted, damping_ratio=_damping_from_swings(tip_y), time_s=times,
-        tip_y_m=tip_y, wall_s=wall,
+        predicted_hz=predicted, damping_ratio=damping_ratio, time_s=times, tip_y_m=tip_y, wall_s=wall,
     )
 
 
+def fitted_first_mode(time_s: np.ndarray, signal: np.ndarray) -> tuple[float, float]:
+    """Damped frequency (Hz) and damping ratio of a free vibration: the least-squares fit of one
+    damped mode, y = exp(-s t) (a cos w t + b sin w t) + c, to the record from half a period in
+    (a, b, c solved linearly for each (w, s), so an offset of the rest position is c), started
+    from the upward crossings' frequency. NaN, NaN when the signal does not oscillate (fewer than
+    two crossings). The first half period is left out because a damped finger's higher modes,
+    which a release from a static shape also starts, die out within it (their damping ratios
+    grow with their frequency): fitted with them, ratio 0.1 read 0.1000 where the chain's first
+    mode has 0.0998.
+
+    Crossings alone, counted about the signal's mean, read a damped vibration's frequency 1 %
+    low (ratio 0.1: the mean sits toward the side it starts on, which moves the late crossings),
+    and an undamped one's by up to 0.07 % with the length of the record; the fit has neither
+    bias. A slightly growing amplitude (round-off, or energy drift) reads as zero damping; the
+    guard, not this estimate, is what catches real growth.
+    """
+    from scipy.optimize import least_squares
+
+    t = np.asarray(time_s, float) - time_s[0]
+    y = np.asarray(signal, float)
+    guess_hz = _frequency_from_crossings(t, y)
+    if not math.isfinite(guess_hz):
+        return math.nan, math.nan
+    later = t >= 0.5 / guess_hz
+    t, y = t[later], y[later]
+    scale = max(float(np.ptp(y)), np.finfo(float).tiny)
+
+    def basis(w_rad_s: float, s_per_s: float) -> np.ndarray:
+        decay = np.exp(-s_per_s * t)
+        return np.column_stack([decay * np.cos(w_rad_s * t), decay * np.sin(w_rad_s * t), np.ones_like(t)])
+
+    def residual(parameters: np.ndarray) -> np.ndarray:
+        columns = basis(*parameters)
+        return (columns @ np.linalg.lstsq(columns, y, rcond=None)[0] - y) / scale
+
+    w0 = 2 * math.pi * guess_hz
+    w, s = least_squares(residual, [w0, 0.0], x_scale=[w0, w0], xtol=1e-14, ftol=1e-14, gtol=1e-14).x
+    damping_ratio = max(s, 0.0) / math.hypot(s, w)
+    return abs(w) / (2 * math.pi), damping_ratio
+
+
 def _frequency_from_crossings(time_s: np.ndarray, signal: np.ndarray) -> float:
-    """Mean frequency (Hz) from the upward zero crossings of a signal about its mean."""
+    """Mean frequency (Hz) from the upward zero crossings of a signal about its mean (the fit's
+    first guess)."""
     x = signal - np.mean(signal)
     up = np.flatnonzero((x[:-1] < 0) & (x[1:] >= 0))
     if len(up) < 2:
         return math.nan
     crossing = time_s[up] - x[up] * (time_s[up + 1] - time_s[up]) / (x[up + 1] - x[up])
     return (len(crossing) - 1) / (crossing[-1] - crossing[0])
-
-
-def _damping_from_swings(signal: np.ndarray, floor: float = 0.02) -> float:
-    """Damping ratio from the logarithmic decrement of a free vibration's swings.
-
-    The signal is cut at its crossings of its mean into half cycles; the swing from each half
-    cycle's extreme to the next one's is what no offset of the rest position biases, and it
-    shrinks by half the decrement per half cycle. The decrement is the least-squares slope of
-    their logarithms over the swings still above ``floor`` of the first (below it the chain's
-    higher modes and round-off dominate). Measured against the peaks themselves about the
-    mean, as this did before, an exactly damped oscillator of ratio 0.1 read 0.131.
-    """
-    x = signal - np.mean(signal)
-    cuts = np.flatnonzero(np.signbit(x[:-1]) != np.signbit(x[1:])) + 1
-    extremes = np.array([x[a:b][np.argmax(np.abs(x[a:b]))] for a, b in zip(cuts[:-1], cuts[1:])])
-    swings = np.abs(np.diff(extremes))
-    if len(swings) < 2 or swings[0] <= 0:
-        return math.nan
-    above = swings >= floor * swings[0]
-    kept = swings[:len(swings) if above.all() else max(2, int(np.argmin(above)))]
-    decrement = -2.0 * np.polyfit(np.arange(len(kept)), np.log(kept), 1)[0]
-    # A slightly growing amplitude (round-off, or energy drift) reads as zero damping here;
-    # the guard, not this estimate, is what catches real growth.
-    return references.damping_ratio_from_decrement(max(decrement, 0.0))
 
 
 @dataclass(frozen=True)

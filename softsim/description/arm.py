@@ -10,14 +10,17 @@ The flange link ``flange`` is fixed at the end of the last row.
 URDF arms: their links and joints are checked as a URDF description's are
 (:func:`~softsim.description.urdf_source.check_elements`, problems at the arm file's
 ``line:col``), ``<gazebo>`` and ``<transmission>`` elements are dropped, mesh filenames
-(``package://PKG/...``, relative, ``file://``) become absolute paths, links outside
-``base_link``'s subtree are dropped, and joint limits are overridden where asked.
+(``package://PKG/...``, relative, ``file://``) become absolute paths, and joint limits are
+overridden where asked. The arm is the chain of joints from ``base_link`` to ``flange_link``:
+links outside ``base_link``'s subtree and the joint into it are dropped, and so is everything
+below ``flange_link`` when a joint moves some of it (a gripper in the arm's file), with a note;
+a movable joint beside that chain is refused, and the chain must have six.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -26,7 +29,9 @@ import numpy as np
 
 from softsim.description import urdf_elements as ue
 from softsim.description.model import DhArm, LoadedDescription, UrdfArm
-from softsim.description.urdf_source import check_elements, parse_urdf, repair_inertias
+from softsim.description.urdf_source import (
+    UrdfSource, check_elements, fill_missing_inertials, parse_urdf, repair_inertias,
+)
 from softsim.errors import Location
 from softsim.source import read_text
 
@@ -81,6 +86,14 @@ def motor_limit_problem(name: str, limits: JointLimits) -> str | None:
         return None
     return (f"arm joint {name!r} has effort {limits.effort:g} and velocity {limits.velocity:g}: both must "
             "be > 0 (its position motor is capped by the effort, its motions are timed by the speed)")
+
+
+def joint_count_problem(what: str, names: Sequence[str]) -> str | None:
+    """What is wrong with ``what`` (the arm, from base to flange) having the movable joints
+    ``names`` (in order), or None when they are six."""
+    if len(names) == ARM_JOINT_COUNT:
+        return None
+    return f"{what} has {len(names)} movable joints ({', '.join(names) or 'none'}), softsim needs {ARM_JOINT_COUNT}"
 
 
 def build_dh_arm(arm: DhArm) -> ArmParts:
@@ -162,7 +175,8 @@ def _dh_link(name: str, end_m: np.ndarray, radius_m: float, mass_kg: float | Non
 
 
 def merge_urdf_arm(arm: UrdfArm, loaded: LoadedDescription) -> ArmParts:
-    """The arm's elements from its URDF file, cleaned, with absolute mesh paths and overrides."""
+    """The arm's elements from its URDF file: the chain from base to flange (and the fixed links
+    beside it), cleaned, with absolute mesh paths and overrides; notes on what was changed."""
     document = loaded.document
     path = loaded.resolve_path(arm.path)
     source = parse_urdf(read_text(path), Location(path), text_is_the_file=True)
@@ -170,8 +184,11 @@ def merge_urdf_arm(arm: UrdfArm, loaded: LoadedDescription) -> ArmParts:
     if robot.tag != "robot":
         raise document.error(("arm", "path"), f"{path} is not a URDF (root element <{robot.tag}>)")
     links = check_elements(source)
-    notes = repair_inertias(source)
     drop_simulator_elements(robot)
+    chain = _keep_the_arm(arm, source, links, loaded, path)
+    movable = [j.get("name") for j in chain.joints if j.get("type") in MOVABLE_TYPES]
+    _check_joint_count(movable, chain, arm, loaded, path)
+    notes = chain.notes + repair_inertias(source) + fill_missing_inertials(source)  # of the links kept
     packages = {name: loaded.resolve_path(folder) for name, folder in arm.packages.items()}
     missing = rewrite_mesh_filenames(robot, [path.parent], packages)
     if missing:
@@ -179,26 +196,7 @@ def merge_urdf_arm(arm: UrdfArm, loaded: LoadedDescription) -> ArmParts:
             ("arm", "path"),
             f"mesh {missing[0]!r} not found; give its package folder in arm.packages",
         )
-    joints = robot.findall("joint")
-    children = {j.find("child").attrib["link"] for j in joints if j.find("child") is not None}
-    roots = [name for name in links if name not in children]
-    if arm.base_link is not None and arm.base_link not in links:
-        raise document.error(("arm", "base_link"), f"link {arm.base_link!r} is not in {path.name}")
-    if arm.base_link is None and len(roots) != 1:
-        raise document.error(("arm", "path"), f"{path.name} has {len(roots)} root links, expected 1")
-    base = arm.base_link or roots[0]
-    keep_links = _subtree(base, joints)
-    if arm.flange_link not in links:
-        raise document.error(("arm", "flange_link"), f"link {arm.flange_link!r} is not in {path.name}")
-    if arm.flange_link not in keep_links:
-        raise document.error(("arm", "flange_link"), f"link {arm.flange_link!r} is not below {base!r}")
-    kept_joints = [j for j in joints if j.find("child").attrib["link"] in keep_links]
-    movable = [j.attrib["name"] for j in kept_joints if j.attrib.get("type") in MOVABLE_TYPES]
-    if len(movable) != ARM_JOINT_COUNT:
-        raise document.error(
-            ("arm", "path"), f"the arm has {len(movable)} movable joints, softsim needs {ARM_JOINT_COUNT}"
-        )
-    by_name = {j.attrib["name"]: j for j in kept_joints}
+    by_name = {j.get("name"): j for j in chain.joints}
     for name, override in arm.joints.items():
         if name not in movable:
             raise document.error(("arm", "joints", name), f"no movable arm joint named {name!r}", key=True)
@@ -208,11 +206,84 @@ def merge_urdf_arm(arm: UrdfArm, loaded: LoadedDescription) -> ArmParts:
         if problem:
             raise document.error(("arm", "joints", name) if name in arm.joints else ("arm", "path"),
                                  f"{problem}; set them with arm.joints.{name}.effort_nm and velocity_rad_s")
-    elements = [e for e in robot if e.tag == "material"]
-    elements += [links[name] for name in links if name in keep_links]
-    elements += kept_joints
-    return ArmParts(tuple(elements), arm.flange_link, tuple(movable), tuple(n for n in links if n in keep_links),
-                    notes)
+    elements = [e for tag in ("material", "link", "joint") for e in robot.findall(tag)]
+    return ArmParts(tuple(elements), arm.flange_link, tuple(movable),
+                    tuple(link.get("name") for link in robot.findall("link")), notes)
+
+
+@dataclass(frozen=True)
+class _ArmChain:
+    """The chain of joints from an arm's base link to its flange link, and what was cut off."""
+
+    base: str
+    joints: list[ET.Element]
+    dropped: list[str]
+    """The movable joints dropped below the flange."""
+    notes: tuple[str, ...]
+
+
+def _keep_the_arm(arm: UrdfArm, source: UrdfSource, links: dict[str, ET.Element], loaded: LoadedDescription,
+                  path: Path) -> _ArmChain:
+    """Cut the URDF down to the arm: ``base_link``'s subtree, joints with both links in it (not
+    the joint into ``base_link``), less everything below ``flange_link`` when a joint moves some
+    of it (a gripper in the arm's file: the palm takes its place). A movable joint beside the
+    chain from base to flange is refused: it would count as an arm joint and dangle by the palm."""
+    robot, document = source.root, loaded.document
+    joints = robot.findall("joint")
+    base = _base_link(arm, links, joints, loaded, path)
+    chains = _chains(base, joints)
+    if arm.flange_link not in links:
+        raise document.error(("arm", "flange_link"), f"link {arm.flange_link!r} is not in {path.name}")
+    if arm.flange_link not in chains:
+        raise document.error(("arm", "flange_link"), f"link {arm.flange_link!r} is not below {base!r}")
+    chain = chains[arm.flange_link]
+    below = {name for name, joints_to in chains.items() if joints_to[:len(chain)] == chain} - {arm.flange_link}
+    dropped = [j.get("name") for j in joints if j.find("child").get("link") in below and j.get("type") in MOVABLE_TYPES]
+    keep = set(chains) - (below if dropped else set())
+    for element in robot.findall("link") + robot.findall("joint"):
+        ends = ("parent", "child") if element.tag == "joint" else ()
+        names = {element.find(end).get("link") for end in ends} or {element.get("name")}
+        if not names <= keep:
+            robot.remove(element)
+    beside = [j for j in robot.findall("joint") if j.get("type") in MOVABLE_TYPES and j not in chain]
+    if beside:
+        raise document.error(("arm", "path"), (
+            f"joint {beside[0].get('name')!r} moves link {beside[0].find('child').get('link')!r}, beside the chain "
+            f"from {base!r} to {arm.flange_link!r} that the arm must be: choose base_link and flange_link to leave "
+            f"it out (a joint below flange_link is dropped), or make it fixed in a copy of {path.name}"))
+    notes = (str(document.error(("arm", "flange_link"), (
+        f"dropped the {len(below)} links below {arm.flange_link!r} in {path.name} with their joints (movable: "
+        f"{', '.join(dropped)}): the palm takes their place on {arm.flange_link!r}"))),) if dropped else ()
+    return _ArmChain(base, chain, dropped, notes)
+
+
+def _base_link(arm: UrdfArm, links: dict[str, ET.Element], joints: list[ET.Element], loaded: LoadedDescription,
+               path: Path) -> str:
+    """The arm's base: ``arm.base_link``, else the URDF's only root link."""
+    if arm.base_link is not None:
+        if arm.base_link not in links:
+            raise loaded.document.error(("arm", "base_link"), f"link {arm.base_link!r} is not in {path.name}")
+        return arm.base_link
+    children = {j.find("child").get("link") for j in joints}
+    roots = [name for name in links if name not in children]
+    if len(roots) != 1:
+        raise loaded.document.error(("arm", "path"), f"{path.name} has {len(roots)} root links, expected 1")
+    return roots[0]
+
+
+def _check_joint_count(movable: list[str], chain: _ArmChain, arm: UrdfArm, loaded: LoadedDescription,
+                       path: Path) -> None:
+    """Refuse an arm of other than six movable joints from base to flange, naming them and saying
+    how to proceed."""
+    problem = joint_count_problem(f"the arm from {chain.base!r} to {arm.flange_link!r}", movable)
+    if problem is None:
+        return
+    remedy = "choose base_link and flange_link so that six lie between them"
+    if len(movable) > ARM_JOINT_COUNT:
+        remedy += f", or make {len(movable) - ARM_JOINT_COUNT} of them fixed (type=\"fixed\") in a copy of {path.name}"
+    if chain.dropped:
+        remedy += f" ({', '.join(chain.dropped)} below flange_link {arm.flange_link!r} are dropped)"
+    raise loaded.document.error(("arm", "path"), f"{problem}: {remedy}")
 
 
 def drop_simulator_elements(robot: ET.Element) -> None:
@@ -263,18 +334,19 @@ def _resolve_mesh(filename: str, search_dirs: list[Path], packages: Mapping[str,
     return None
 
 
-def _subtree(base: str, joints: list[ET.Element]) -> set[str]:
-    """Names of ``base`` and every link below it."""
-    children: dict[str, list[str]] = {}
+def _chains(base: str, joints: list[ET.Element]) -> dict[str, list[ET.Element]]:
+    """``base`` and every link below it, each with the joints from ``base`` down to it."""
+    children: dict[str, list[ET.Element]] = {}
     for j in joints:
-        children.setdefault(j.find("parent").attrib["link"], []).append(j.find("child").attrib["link"])
-    keep, stack = set(), [base]
+        children.setdefault(j.find("parent").get("link"), []).append(j)
+    chains: dict[str, list[ET.Element]] = {}
+    stack: list[tuple[str, list[ET.Element]]] = [(base, [])]
     while stack:
-        name = stack.pop()
-        if name not in keep:
-            keep.add(name)
-            stack.extend(children.get(name, []))
-    return keep
+        name, chain = stack.pop()
+        if name not in chains:  # a link reached twice (a loop) is refused later, by check_structure
+            chains[name] = chain
+            stack.extend((j.find("child").get("link"), chain + [j]) for j in children.get(name, []))
+    return chains
 
 
 def _override_limits(joint_element: ET.Element, override: dict, document, where) -> None:

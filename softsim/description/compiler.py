@@ -31,8 +31,8 @@ import numpy as np
 
 from softsim.description import urdf_elements as ue
 from softsim.description.arm import (
-    ARM_JOINT_COUNT, MOVABLE_TYPES, ArmParts, JointLimits, build_dh_arm, joint_limits, merge_urdf_arm,
-    motor_limit_problem,
+    ARM_JOINT_COUNT, MOVABLE_TYPES, ArmParts, JointLimits, build_dh_arm, joint_count_problem, joint_limits,
+    merge_urdf_arm, motor_limit_problem,
 )
 from softsim.description.mechanics import (
     first_bending_omega_rad_s,
@@ -61,11 +61,14 @@ from softsim.description.soft_tags import (
     soft_tags_of,
     urdf_text,
 )
-from softsim.description.urdf_source import check_structure, parse_urdf, repair_inertias
+from softsim.description.fixed_frames import link_limit_problem, merged_link_count
+from softsim.description.urdf_source import (
+    UrdfSource, check_structure, fill_missing_inertials, parse_urdf, repair_inertias,
+)
 from softsim.atomic_file import write_atomically
 from softsim.errors import Location
-from softsim.physics.bending_map import load_calibration_file
-from softsim.source import ROOT_FIELD, read_text
+from softsim.physics.bending_map import CalibrationFile
+from softsim.source import ROOT_FIELD, load_model, read_text
 
 PALM_LINK = "palm"
 SOFT_REVOLUTE_LIMIT_RAD = math.pi
@@ -90,7 +93,9 @@ class CompiledModel:
     link_count: int
     joint_count: int
     notes: tuple[str, ...] = ()
-    """What compiling changed from its inputs, one located line each (inertias no body has)."""
+    """What compiling changed from its inputs or what a scene will make of them, one located line
+    each: arm links dropped below the flange, inertias no body has, links without an inertial, a
+    channel driven past its calibration's data, more links than a scene can load."""
 
     @property
     def arm_joint_count(self) -> int:
@@ -145,7 +150,7 @@ def compile_description(loaded: LoadedDescription) -> CompiledModel:
     register_namespace()
     robot = ET.Element("robot", {"name": description.name})
     channels = [_channel_tag(channel, index, loaded) for index, channel in enumerate(description.actuation.channels)]
-    for tag in channels:
+    for tag, _ in channels:
         robot.append(channel_element(tag))
     robot.extend(parts.elements)
     robot.append(ue.material("softsim_palm", (0.3, 0.3, 0.35, 1.0)))
@@ -158,17 +163,35 @@ def compile_description(loaded: LoadedDescription) -> CompiledModel:
     profiles = {c.name: c.curvature_profile for c in description.actuation.channels}
     for finger in loaded.fingers:
         robot.extend(finger_elements(finger, profiles[finger.channel]))
-    return compiled_from_urdf(urdf_text(robot), loaded.document.locate(()), notes=parts.notes)
+    notes = parts.notes + tuple(note for _, note in channels if note)
+    return compiled_from_urdf(urdf_text(robot), loaded.document.locate(()), notes=notes)
 
 
-def _channel_tag(channel: Channel, index: int, loaded: LoadedDescription) -> ChannelTag:
-    """The channel's tag, its bending map read from the calibration file where it names one."""
+def _channel_tag(channel: Channel, index: int, loaded: LoadedDescription) -> tuple[ChannelTag, str | None]:
+    """The channel's tag, its bending map read from the calibration file where it names one, and
+    a note when ``max_pressure_pa`` goes past the pressures that file's fit rests on."""
+    note = None
     if isinstance(channel.calibration, FileCalibration):
-        bending = load_calibration_file(loaded.resolve_path(channel.calibration.file))
+        calibration = load_model(CalibrationFile, loaded.resolve_path(channel.calibration.file))
+        bending = calibration.bending_map()
+        note = _extrapolation_note(channel, index, calibration, loaded)
     else:
         bending = channel.calibration.bending_map()
     _check_bends_forward(bending, channel, ("actuation", "channels", index, "calibration"), loaded)
-    return ChannelTag(channel.name, channel.max_pressure_pa, channel.lag_s, bending.model, bending.parameters)
+    return ChannelTag(channel.name, channel.max_pressure_pa, channel.lag_s, bending.model, bending.parameters), note
+
+
+def _extrapolation_note(channel: Channel, index: int, calibration: CalibrationFile,
+                        loaded: LoadedDescription) -> str | None:
+    """A located note when the channel is driven above its calibration's data (the file's
+    ``pressure_range_pa``; docs/calibration.md: do not extrapolate), None otherwise. Not refused:
+    a saturating map may hold well past its data, and only the user can know."""
+    if calibration.pressure_range_pa is None or channel.max_pressure_pa <= calibration.pressure_range_pa[1]:
+        return None
+    top_kpa, max_kpa = calibration.pressure_range_pa[1] / 1e3, channel.max_pressure_pa / 1e3
+    return str(loaded.document.error(("actuation", "channels", index, "max_pressure_pa"), (
+        f"the map is extrapolated from {top_kpa:g} kPa to {max_kpa:g} kPa: calibration file "
+        f"{channel.calibration.file!r} was fitted to data up to {top_kpa:g} kPa (its pressure_range_pa)")))
 
 
 BACKWARD_TOLERANCE_RAD = 1e-3
@@ -346,25 +369,27 @@ def compiled_from_urdf(urdf_text: str, location: Location, *, text_is_the_file: 
                        notes: tuple[str, ...] = ()) -> CompiledModel:
     """Read a tagged URDF into a CompiledModel, checking its structure (one tree of sound links,
     :func:`~softsim.description.urdf_source.check_structure`), its tags and the arm's joints,
-    and replacing inertias no body has (:func:`~softsim.description.urdf_source.repair_inertias`,
-    each noted after ``notes``).
+    replacing inertias no body has (:func:`~softsim.description.urdf_source.repair_inertias`)
+    and giving moving links without one a tiny inertial (``fill_missing_inertials``), each noted
+    after ``notes``, and noting a robot with more links than a scene can load.
 
     Problems are reported at ``location``; at their line and column in it when the text is the
     file there (``text_is_the_file``).
     """
     source = parse_urdf(urdf_text, location, text_is_the_file=text_is_the_file)
     check_structure(source)
-    repaired = repair_inertias(source)
-    if repaired:
+    changed = repair_inertias(source) + fill_missing_inertials(source)
+    if changed:
         urdf_text = soft_tags.urdf_text(source.root)
     soft_joints, channels = soft_tags_of(source)
     robot = source.root
     soft_names = {t.joint_name for t in soft_joints}
     arm_joints = [j for j in robot.findall("joint")
                   if j.get("type") in MOVABLE_TYPES and j.get("name") not in soft_names]
-    if len(arm_joints) != ARM_JOINT_COUNT:
-        raise source.error(robot, ROOT_FIELD,
-                           f"the robot has {len(arm_joints)} movable arm joints, softsim needs {ARM_JOINT_COUNT}")
+    problem = joint_count_problem("the robot's arm", [j.get("name") for j in arm_joints])
+    if problem:
+        extra = len(arm_joints) - ARM_JOINT_COUNT
+        raise source.error(robot, ROOT_FIELD, problem + (f": make {extra} of them fixed" if extra > 0 else ""))
     limits = tuple(joint_limits(j) for j in arm_joints)
     for joint, limit in zip(arm_joints, limits):
         problem = motor_limit_problem(joint.get("name"), limit)
@@ -379,8 +404,15 @@ def compiled_from_urdf(urdf_text: str, location: Location, *, text_is_the_file: 
         arm_joint_limits=limits,
         link_count=len(robot.findall("link")),
         joint_count=len(robot.findall("joint")),
-        notes=notes + repaired,
+        notes=notes + changed + _link_limit_note(source, len(soft_joints)),
     )
+
+
+def _link_limit_note(source: UrdfSource, soft_joint_count: int) -> tuple[str, ...]:
+    """A note when the robot, once its fixed links are merged as a scene loads it, has more links
+    than pybullet can report the state of: ``softsim run`` refuses it, so ``check`` says so."""
+    problem = link_limit_problem(merged_link_count(source.root), soft_joint_count)
+    return () if problem is None else (str(source.error(source.root, ROOT_FIELD, problem)),)
 
 
 def write_urdf(compiled: CompiledModel, out_path: str | Path) -> Path:

@@ -20,6 +20,50 @@ from softsim.description import urdf_elements as ue
 from softsim.description import soft_tags
 
 
+Pose = tuple[tuple[float, float, float], tuple[float, float, float, float]]
+"""A position (m) and an xyzw orientation quaternion."""
+
+
+def compose_poses(first: Pose, second: Pose) -> Pose:
+    """Pose ``second``, given in the frame of pose ``first``, in the frame ``first`` is given in,
+    in double precision (pybullet's multiplyTransforms and invertTransform round to float32: a
+    fingertip 0.12 m below the palm read 0.12000000477 m)."""
+    (position, (x1, y1, z1, w1)), (offset, (x2, y2, z2, w2)) = first, second
+    rotation = np.reshape(p.getMatrixFromQuaternion((x1, y1, z1, w1)), (3, 3))
+    moved = np.asarray(position, float) + rotation @ np.asarray(offset, float)
+    turned = (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+              w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2)
+    return tuple(float(v) for v in moved), tuple(float(v) for v in turned)
+
+
+def inverse_pose(pose: Pose) -> Pose:
+    """The pose that :func:`compose_poses` undoes ``pose`` with, in double precision."""
+    position, (x, y, z, w) = pose
+    rotation = np.reshape(p.getMatrixFromQuaternion((x, y, z, w)), (3, 3))
+    return tuple(float(v) for v in -rotation.T @ np.asarray(position, float)), (-x, -y, -z, w)
+
+
+PYBULLET_MAX_LINKS = 128
+"""pybullet's MAX_DEGREE_OF_FREEDOM (SharedMemoryPublic.h): a body with more links loads, but
+reading its link or joint states fails (``getLinkState failed``)."""
+
+
+def link_limit_problem(links: int, soft_joint_count: int) -> str | None:
+    """What is wrong with a robot of ``links`` links once its fixed links are merged, or None
+    within pybullet's limit."""
+    if links <= PYBULLET_MAX_LINKS:
+        return None
+    return (f"the robot has {links} links once fixed links are merged ({soft_joint_count} soft joints): a scene "
+            f"cannot load more than {PYBULLET_MAX_LINKS} (pybullet reports the state of at most "
+            f"{PYBULLET_MAX_LINKS} links per body); use fewer segments, DOFs or fingers")
+
+
+def merged_link_count(robot: ET.Element) -> int:
+    """How many links a URDF robot has besides its base once its fixed links are merged: one per
+    joint that is not fixed (what pybullet's ``getNumJoints`` gives for the merged robot)."""
+    return sum(joint.get("type") != "fixed" for joint in robot.findall("joint"))
+
+
 @dataclass(frozen=True)
 class CarriedFrame:
     """A link frame as a fixed pose in the frame of the link that carries it after merging."""
@@ -54,8 +98,8 @@ def carried_frames(urdf_text: str) -> dict[str, CarriedFrame]:
             else:
                 parent, (xyz, quat) = fixed_parent[link]
                 above = frame_of(parent)
-                position, orientation = p.multiplyTransforms(above.xyz_m, above.quat_xyzw, xyz, quat)
-                frames[link] = CarriedFrame(above.carrier, tuple(position), tuple(orientation))
+                position, orientation = compose_poses((above.xyz_m, above.quat_xyzw), (xyz, quat))
+                frames[link] = CarriedFrame(above.carrier, position, orientation)
         return frames[link]
 
     for link in robot.iter("link"):

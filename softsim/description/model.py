@@ -411,6 +411,7 @@ def load_description(path: str | Path) -> LoadedDescription:
 
 def check_description(description: Description, document: SourceDocument) -> LoadedDescription:
     """Cross-check what field types cannot: references, lengths, files; place the fingers."""
+    _check_dofs_used(description.gripper, document)
     fingers = place_fingers(description, document)
     channels = description.actuation.channels
     names = [c.name for c in channels]
@@ -440,6 +441,26 @@ def check_description(description: Description, document: SourceDocument) -> Loa
             if not resolve_path(folder, document.path.parent).is_dir():
                 raise document.error(("arm", "packages", package), f"folder {folder!r} does not exist")
     return LoadedDescription(description, document, fingers)
+
+
+def _check_dofs_used(gripper: Gripper, document: SourceDocument) -> None:
+    """Refuse a finger without a bend DOF (its channel's air drives the bend joints only, so it
+    would never move) and a stiffness or damping given for a DOF the finger does not have
+    (it was ignored without a word)."""
+    if isinstance(gripper.fingers, FingerLayout):
+        specs = [(gripper.fingers.template, ("gripper", "fingers", "template"))]
+    else:
+        specs = [(finger, ("gripper", "fingers", index)) for index, finger in enumerate(gripper.fingers)]
+    for spec, where in specs:
+        dofs = ", ".join(spec.dofs)
+        if "bend" not in spec.dofs:
+            raise document.error(where + ("dofs",), f"has no bend DOF (dofs: {dofs}): air drives only the bend "
+                                 "joints, so the finger's channel would not move it; add bend")
+        for field, given in ((("stiffness",), spec.stiffness), (("damping", "coefficient"), spec.damping.coefficient)):
+            for dof, value in given.model_dump().items():
+                if value is not None and dof not in spec.dofs:
+                    raise document.error(where + field + (dof,), f"the finger has no {dof} DOF (dofs: {dofs}), so "
+                                         f"this would do nothing: remove it or add {dof} to dofs")
 
 
 def palm_inscribed_radius_m(palm: CylinderPalm | BoxPalm) -> float:

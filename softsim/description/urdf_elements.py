@@ -74,15 +74,7 @@ def link(
     Without ``geometry`` the link has only its inertial (tiny by default): a frame.
     """
     element = ET.Element("link", {"name": name})
-    inertial = ET.SubElement(element, "inertial")
-    inertial.append(origin(body_xyz, body_rpy))
-    ET.SubElement(inertial, "mass", {"value": number(mass_kg)})
-    ixx, iyy, izz = inertia_kg_m2
-    ET.SubElement(
-        inertial,
-        "inertia",
-        {"ixx": number(ixx), "ixy": "0.0", "ixz": "0.0", "iyy": number(iyy), "iyz": "0.0", "izz": number(izz)},
-    )
+    element.append(inertial(mass_kg, inertia_kg_m2, body_xyz, body_rpy))
     if geometry is not None:
         for kind in ("visual", "collision"):
             part = ET.SubElement(element, kind)
@@ -90,6 +82,21 @@ def link(
             part.append(geometry)
             if kind == "visual" and material is not None:
                 ET.SubElement(part, "material", {"name": material})
+    return element
+
+
+def inertial(mass_kg: float = TINY_MASS_KG, inertia_kg_m2: Sequence[float] = (TINY_INERTIA_KG_M2,) * 3,
+             xyz: Sequence[float] = (0.0, 0.0, 0.0), rpy: Sequence[float] = (0.0, 0.0, 0.0)) -> ET.Element:
+    """An ``<inertial>`` with principal moments (ixx, iyy, izz) on axes at ``xyz/rpy`` (tiny by default)."""
+    element = ET.Element("inertial")
+    element.append(origin(xyz, rpy))
+    ET.SubElement(element, "mass", {"value": number(mass_kg)})
+    ixx, iyy, izz = inertia_kg_m2
+    ET.SubElement(
+        element,
+        "inertia",
+        {"ixx": number(ixx), "ixy": "0.0", "ixz": "0.0", "iyy": number(iyy), "iyz": "0.0", "izz": number(izz)},
+    )
     return element
 
 
@@ -201,8 +208,12 @@ def placed_part(mass_kg: float, inertia_kg_m2: np.ndarray, frame: np.ndarray) ->
 def combined_inertial(parts: Sequence[RigidPart]) -> ET.Element:
     """The ``<inertial>`` of rigidly joined parts: masses summed, inertias moved to the common
     centre of mass (parallel axes) and summed; the full matrix is written, pybullet finds its
-    principal axes."""
+    principal axes. Parts of no mass in all (pybullet_data's kuka_iiwa base has 0 kg) have no
+    centre of mass: they give pybullet's static inertial, 0 kg and zero inertia at the origin
+    (dividing by the 0 kg wrote NaN, and the robot's joints went NaN)."""
     mass_kg = sum(mass for mass, _, _ in parts)
+    if mass_kg <= 0.0:
+        return inertial(0.0, (0.0, 0.0, 0.0))
     centre_m = sum(mass * centre for mass, centre, _ in parts) / mass_kg
     inertia = sum(tensor + mass * (np.dot(centre - centre_m, centre - centre_m) * np.eye(3)
                                    - np.outer(centre - centre_m, centre - centre_m))

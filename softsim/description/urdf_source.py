@@ -11,7 +11,9 @@ file, or the description's top), the field path naming the element, e.g.
 link that does not exist, links not joined into one tree, a mass that is not > 0 and finite, a
 negative or non-finite moment of inertia, a joint limit that is not a number.
 :func:`check_inertial` with ``solid`` also refuses an inertia no real body has (the links of an
-object to pick are held to it; robot descriptions keep the checks above).
+object to pick are held to it; robot descriptions keep the checks above). Two things in a robot
+are changed, with a note, rather than refused: :func:`repair_inertias` and
+:func:`fill_missing_inertials`.
 """
 
 from __future__ import annotations
@@ -249,6 +251,25 @@ def repair_inertias(source: UrdfSource) -> tuple[str, ...]:
         notes.append(str(source.error(inertia, f"{where}.inertia", f"principal moments {before} kg m2 break the "
                                       "triangle inequality (pybullet would zero them); using the nearest a body "
                                       f"can have, {after} kg m2, on the same axes")))
+    return tuple(notes)
+
+
+def fill_missing_inertials(source: UrdfSource) -> tuple[str, ...]:
+    """Give each link that a joint moves and that has no ``<inertial>`` an explicit tiny one
+    (:data:`~softsim.description.urdf_elements.TINY_MASS_KG`, ``TINY_INERTIA_KG_M2``); returns a
+    note per link, located. Such a link is massless in URDF, and so it is when merged into its
+    carrier (:func:`~softsim.description.fixed_frames.merge_fixed_links`), but pybullet gives a
+    moving one 1 kg and 1 kg m2; the base (fixed in the scene) and fixed links are left as they are."""
+    links = {link.get("name"): link for link in source.root.findall("link")}
+    notes = []
+    for joint in source.root.findall("joint"):
+        link = links.get(joint.find("child").get("link"))
+        if joint.get("type") == "fixed" or link is None or link.find("inertial") is not None:
+            continue
+        link.insert(0, ue.inertial())
+        notes.append(str(source.error(link, f"link[{link.get('name')}]", (
+            f"has no <inertial>, so it is massless (pybullet would give it 1 kg and 1 kg m2); using "
+            f"{ue.TINY_MASS_KG:g} kg and {ue.TINY_INERTIA_KG_M2:g} kg m2, for joint {joint.get('name')!r} to move it"))))
     return tuple(notes)
 
 

@@ -20,10 +20,17 @@ Channels (protobuf schemas from foxglove-sdk unless stated):
   ``on_end`` if there was none) at level INFO for success, WARNING for a failed task, ERROR
   for divergence or an error.
 
-Metadata records: ``softsim`` (version, trial, object, seed, scenario name, robot, sample
-period), ``soft_joints`` (names, DOFs, fingers and segments, comma-separated), ``scenario`` (the trial's ``TrialInfo.metadata``: resolved scenario and versions),
-``inner_force_colour_scale`` (see :mod:`softsim.log.colour_scale`) and, at the end,
+Metadata records: ``softsim`` (version, the pybullet, numpy and Python versions, the inputs
+fingerprint of the batch when it made the logger, trial, object, seed, scenario name, robot,
+sample period), ``soft_joints`` (names, DOFs, fingers and segments, comma-separated),
+``scenario`` (the trial's ``TrialInfo.metadata``: object, integrator and the resolved scenario
+as YAML), ``inner_force_colour_scale`` (see :mod:`softsim.log.colour_scale`) and, at the end,
 ``outcome`` (outcome, reason and the trial's metrics).
+
+Samples: the start state at ``on_start`` (t = 0 in a trial), one at each ``on_sample`` (every
+sample period), and the end state at ``on_end`` (the trial's last state, also the state a
+diverged trial stopped in) unless the last periodic sample was already of it; the first and
+last samples are off the period grid.
 
 Everything in a sample that does not change (frame and joint names, shapes, the colour bar) is
 encoded once per trial with foxglove-sdk; each sample only writes its timestamp, poses, joint
@@ -33,16 +40,18 @@ if built from foxglove-sdk objects, at a fraction of the cost (docs/logging.md, 
 Log time is simulated time (ns from the trial's start). The file is written in zstd chunks of
 ``chunk_size_bytes`` and flushed after every sample, so if the process dies between samples
 everything up to the last closed chunk is on disk and readable (``read_trial_log`` reads such
-a file); ``on_end``, which the trial loop calls also on divergence and Ctrl-C, writes the
-summary and closes the file.
+a file); ``on_end``, which the trial loop calls also on divergence and Ctrl-C, writes the end
+state, the summary and closes the file. Every chunk, the data section and the summary carry a
+CRC, so ``read_trial_log`` tells a damaged file from a whole one.
 """
 
 from __future__ import annotations
 
 import functools
-
 import json
+import platform
 from dataclasses import dataclass, field
+from importlib import metadata as package_metadata
 from pathlib import Path
 
 import foxglove.messages as fm
@@ -125,38 +134,59 @@ class McapTrialLogger:
 
     ``sample_period_s`` is simulated time between samples (0: every step);
     ``colour_scale`` defaults to :func:`~softsim.log.colour_scale.full_pressure_torque_scale`
-    of the trial's solver; ``colour_bar_position_m`` is where the bar stands in the world.
+    of the trial's solver; ``colour_bar_position_m`` is where the bar stands in the world;
+    ``inputs_sha256`` is the fingerprint of the inputs behind the trial (the digest on the
+    first line of a results folder's scenario.yaml, :mod:`softsim.task.fingerprint`), written
+    into the ``softsim`` record when given (:func:`scenario_loggers` gives it).
+
+    Besides a sample at each ``on_sample``, the logger writes the start state in ``on_start``
+    and the end state in ``on_end``: the trial loop calls ``on_end`` before it closes the
+    pybullet client, so the state there is the trial's last one (after a divergence, the
+    state it diverged in, at the solver's time).
     """
 
     def __init__(self, path: str | Path, sample_period_s: float = DEFAULT_SAMPLE_PERIOD_S,
                  colour_scale: ColourScale | None = None,
                  colour_bar_position_m: tuple[float, float, float] = (0.0, -0.5, 0.0),
-                 chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES):
+                 chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES, inputs_sha256: str | None = None):
         if not sample_period_s >= 0.0:
             raise ValueError(f"sample period must be >= 0 s, got {sample_period_s}")
         self.path = Path(path)
         self.sample_period_s = sample_period_s
         self.colour_scale = colour_scale
+        self.inputs_sha256 = inputs_sha256
         self.samples_written = 0
         self._colour_bar_position_m = colour_bar_position_m
         self._chunk_size_bytes = chunk_size_bytes
         self._stream = None
         self._writer: Writer | None = None
         self._last_time_ns = 0
+        self._last_sample_ns: int | None = None
         self._outcome_logged = False
 
     # --- observer hooks ------------------------------------------------------------------------
 
     def on_start(self, info: TrialInfo, scene: SceneView) -> None:
-        """Open the file, write schemas, channels and metadata, and note the scene's layout."""
+        """Open the file, write schemas, channels and metadata, note the scene's layout, and
+        write the start state as the first sample."""
         if self.colour_scale is None:
             self.colour_scale = full_pressure_torque_scale(scene.solver)
         self._scene = scene
         self._prepare_layout(scene)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._stream = open(self.path, "wb")
+        try:
+            self._start_file(info, scene)
+            self._sample(scene.solver.time_s, scene)
+        except BaseException:  # the trial calls on_end only for observers whose on_start returned
+            self._stream.close()
+            self._writer = None
+            raise
+
+    def _start_file(self, info: TrialInfo, scene: SceneView) -> None:
+        """Header, schemas, channels and the metadata records known at the start."""
         self._writer = Writer(self._stream, chunk_size=self._chunk_size_bytes,
-                              compression=CompressionType.ZSTD)
+                              compression=CompressionType.ZSTD, enable_data_crcs=True)
         self._writer.start(profile="", library=f"softsim {softsim.__version__}")
         self._channels = {
             "/tf": self._protobuf_channel("/tf", fm.FrameTransforms),
@@ -165,16 +195,24 @@ class McapTrialLogger:
             "/pressure": self._json_channel("/pressure", PRESSURE_SCHEMA),
             "/events": self._protobuf_channel("/events", fm.Log),
         }
+        dt_s = scene.solver.settings.dt_s
+        versions = {"version": softsim.__version__, "pybullet_version": package_metadata.version("pybullet"),
+                    "numpy_version": np.__version__, "python_version": platform.python_version()}
+        if self.inputs_sha256:
+            versions["inputs_sha256"] = self.inputs_sha256
         self._writer.add_metadata("softsim", {
-            "version": softsim.__version__,
+            **versions,
             "trial": str(info.trial),
             "object": info.object_name,
             "seed": str(info.seed),
             "scenario_name": info.scenario_name,
             "robot": scene.compiled.name,
             "robot_link_count": str(len(scene.link_names)),
-            "sample_period_s": repr(sample_steps(self.sample_period_s, scene.solver.settings.dt_s) * scene.solver.settings.dt_s),
+            "sample_period_s": repr(sample_steps(self.sample_period_s, dt_s) * dt_s),
             "time": "log time is simulated time in ns from the trial's start",
+            "samples": "the start state (t = 0), one every sample_period_s, and the end state (the trial's last, "
+                       "also after a divergence) unless a periodic sample was of it: the first and last samples "
+                       "are off the period grid",
         })
         table = scene.solver.table
         self._writer.add_metadata("soft_joints", {
@@ -190,7 +228,13 @@ class McapTrialLogger:
 
     def on_sample(self, time_s: float, scene: SceneView) -> None:
         """Write one sample of every channel at simulated time ``time_s``."""
+        self._sample(time_s, scene)
+
+    def _sample(self, time_s: float, scene: SceneView) -> None:
+        """One sample of every channel at ``time_s`` (a time is sampled once: noted first, so
+        a sample cut short by Ctrl-C is not written again by ``on_end``)."""
         time_ns = _nanoseconds(time_s)
+        self._last_sample_ns = time_ns
         # the timestamp is field 1 of FrameTransform, SceneEntity and JointStates alike
         stamp = fm.FrameTransform(timestamp=_timestamp(time_ns)).encode()
         self._write("/tf", time_ns, self._frame_transforms(stamp, scene))
@@ -210,19 +254,40 @@ class McapTrialLogger:
         self._log(_nanoseconds(time_s), level, f"{name}: {detail}" if detail else name)
 
     def on_end(self, outcome: str, reason: str, metrics: dict[str, float]) -> None:
-        """Write the outcome (event and metadata), the summary, and close the file."""
+        """Write the end state, the outcome (event and metadata), the summary, and close the file."""
         if self._writer is None:
             return
         try:
-            if not self._outcome_logged:
-                self.on_event(self._last_time_ns * 1e-9, "outcome", f"{outcome}: {reason}")
-            record = {"outcome": outcome, "reason": reason}
-            record.update({name: repr(float(value)) for name, value in metrics.items()})
-            self._writer.add_metadata("outcome", record)
-            self._writer.finish()
+            try:
+                self._end_sample()
+            finally:  # the file is finished even if the end sample failed
+                if not self._outcome_logged:
+                    self.on_event(self._last_time_ns * 1e-9, "outcome", f"{outcome}: {reason}")
+                record = {"outcome": outcome, "reason": reason}
+                record.update({name: repr(float(value)) for name, value in metrics.items()})
+                self._writer.add_metadata("outcome", record)
+                self._writer.finish()
         finally:
             self._stream.close()
             self._writer = None
+
+    def _end_sample(self) -> None:
+        """The state the trial ended in, at the solver's time, unless the last sample was of it.
+
+        The trial loop calls ``on_end`` from its ``finally`` before it closes the pybullet
+        client, so the scene is there to read (after a divergence it holds the state that
+        diverged, possibly NaN; after an interrupt, the state where the loop stopped). Should
+        the client be gone, an ``/events`` warning says why there is no end sample.
+        """
+        scene = self._scene
+        time_s = scene.solver.time_s
+        if _nanoseconds(time_s) == self._last_sample_ns:
+            return
+        try:
+            self._sample(time_s, scene)
+        except p.error as error:
+            self._log(max(self._last_time_ns, _nanoseconds(time_s)), fm.LogLevel.Warning,
+                      f"end state not logged: pybullet: {error}")
 
     # --- layout, built once --------------------------------------------------------------------
 
@@ -500,17 +565,34 @@ def _colour(rgba) -> fm.Color:
 
 def scenario_loggers(scenario, logs_dir: Path):
     """The observer factory that logs the trials ``scenario.logging`` asks for into ``logs_dir``
-    (``<trial>.mcap``), or None when it asks for none: what a batch uses unless told otherwise."""
+    (``<trial>.mcap``), or None when it asks for none: what a batch uses unless told otherwise.
+
+    Its loggers write the scenario's inputs fingerprint (the digest on the first line of the
+    batch's scenario.yaml, computed here once for the batch) into each log."""
     logging = scenario.logging
     if logging.mcap_trials == 0:
         return None
     first = None if logging.mcap_trials == "all" else logging.mcap_trials
-    return functools.partial(_trial_loggers, Path(logs_dir), 1.0 / logging.sample_rate_hz, first)
+    return functools.partial(_trial_loggers, Path(logs_dir), 1.0 / logging.sample_rate_hz, first,
+                             inputs_sha256(scenario))
 
 
-def _trial_loggers(logs_dir: Path, sample_period_s: float, first_trials: int | None, info: TrialInfo) -> list:
+def inputs_sha256(scenario) -> str:
+    """The scenario's inputs fingerprint, as a results folder's scenario.yaml states it on its
+    first line (``# inputs sha256 <digest>: ...``, :func:`softsim.task.fingerprint.fingerprint_line`)."""
+    from softsim.task.fingerprint import PREFIX, fingerprint_line
+
+    line = fingerprint_line([scenario])
+    digest = line.removeprefix(PREFIX).partition(":")[0]
+    if not line.startswith(PREFIX) or len(digest) != 64:
+        raise ValueError(f"unexpected inputs fingerprint line {line!r}")
+    return digest
+
+
+def _trial_loggers(logs_dir: Path, sample_period_s: float, first_trials: int | None, inputs_digest: str | None,
+                   info: TrialInfo) -> list:
     """An MCAP logger for a trial the scenario asks to log (top level: workers pickle it)."""
     if first_trials is not None and info.trial >= first_trials:
         return []
     logs_dir.mkdir(parents=True, exist_ok=True)
-    return [McapTrialLogger(logs_dir / f"{info.trial}.mcap", sample_period_s)]
+    return [McapTrialLogger(logs_dir / f"{info.trial}.mcap", sample_period_s, inputs_sha256=inputs_digest)]

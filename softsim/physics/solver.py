@@ -41,10 +41,13 @@ how they are integrated. Integrators (``SolverSettings.integrator``):
 - ``euler``: explicit spring torques at the true inertia, the SoMo-style baseline; diverges
   wherever ``w_max dt`` is past 2, and the guard says so.
 - ``rigid``: no compliance, the baseline a rigid gripper of the same geometry gives: every
-  soft joint is a position servo to its rest angle, so the fingers close along the same
-  calibrated arc as the soft ones, but each finger is one stiff body: where something blocks
-  it, it stalls at its root (at the torque the soft root joint exerts at full pressure held
-  straight) instead of yielding along its length.
+  soft joint is a position servo to its rest angle. A scenario runs it with one segment per
+  finger, its joint at the root (``scenarios/rigid_baseline.yaml``; more segments are refused,
+  ``softsim.task.scenario``): each finger is one rigid jaw swinging by the calibrated bend, and
+  where something blocks it, it stalls at the moment the soft finger's root exerts at full
+  pressure held straight. A chain of such servos is not rigid in pybullet's iterative contact
+  solve: on contact it folded into a zigzag (neighbouring joints at +0.24 and -0.22 rad) and
+  missed every object.
 
 The step order is written down once, in :meth:`SoftJointSolver.step`.
 """
@@ -277,9 +280,10 @@ class SoftJointSolver:
     def _rigid_torque_caps(self) -> list[float]:
         """Servo torque limits of the rigid baseline, N m per soft DOF.
 
-        A rigid finger is one stiff body closing about its root: the root joint stalls at the
-        torque the soft root joint exerts at full pressure held straight, every other joint
-        holds its arc with a hundred times that, so contact cannot fold it.
+        The root joint stalls at the torque the soft finger's root exerts at full pressure held
+        straight (a scenario's rigid jaw has only that joint); every other joint of a bench's
+        chain gets a hundred times that, which holds its arc in free motion but not in contact
+        (the module docstring).
         """
         full_bend = self.table.bend_share * self.channels.tip_angles_at_max_rad()[self.table.channel_of]
         root_cap = self.stiffness * np.abs(full_bend)

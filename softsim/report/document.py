@@ -1,15 +1,17 @@
 """``softsim report``: one results folder -> ``report.html`` (self-contained) and the PNGs it uses.
 
 Sections, each present when its data are: for a sweep folder, success and cost per point
-(``softsim.report.sweep``); success per object with 95 % Wilson intervals (soft,
-and the rigid baseline where it was run), the outcome breakdown, the calibration curve with
-its data, inner force over one trial (read back from its MCAP log), snapshots of the trial's
+(``softsim.report.sweep``); success per object with 95 % Wilson intervals (the folder's and a
+baseline's, each named by its robot.integrator), the outcome breakdown, the calibration curve
+with its data, inner force over one trial (read back from its MCAP log), snapshots of the trial's
 phases (the trial is re-run from the resolved scenario with its logged seed, rendered by
 pybullet's TinyRenderer; an animated GIF on request) and the bench's speed/accuracy trade-off.
-A missing part is said in the report, never an error, except a folder without ``trials.csv``.
+A missing or unusable optional part (a log, a bench table) is said in its section, never an
+error; a folder that is not a results folder or is damaged is (``softsim.report.results``).
 
 The HTML embeds every image as a base64 data URI (it opens offline, alone); the PNGs are also
-written beside it, and ``report.md`` (on request) links to them.
+written beside it, and ``report.md`` (on request) links to them. Files of an earlier report that
+this one does not write are removed (:data:`REPORT_FILES`), so the folder holds one report.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,23 +29,31 @@ import softsim
 from softsim.atomic_file import write_atomically
 from softsim.description.compiler import is_yaml_description
 from softsim.description.model import FileCalibration, load_description
-from softsim.errors import MissingFile, SoftsimError
+from softsim.errors import Location, MissingFile, SoftsimError
 from softsim.log.mcap_read import TrialLog, read_trial_log
-from softsim.physics.bending_map import CalibrationFile
+from softsim.physics.bending_map import BendingMap, CalibrationFile
 from softsim.physics.calibration import read_calibration_csv
 from softsim.report import figures
-from softsim.report.results import ResultsDir, bench_tables, find_baseline, read_results
+from softsim.report.results import ResultsDir, bench_tables, find_baseline, gripper_label, read_results, read_scenario
 from softsim.report import sweep as sweep_report
 from softsim.report.snapshots import SnapshotObserver, gif_bytes
 from softsim.report.statistics import outcome_counts, success_table
-from softsim.source import load_document, load_model, validate
-from softsim.task.scenario import Scenario
+from softsim.source import load_model
 from softsim.task.trial import OUTCOMES
 
 DEFAULT_CALIBRATION = Path(__file__).resolve().parents[2] / "descriptions" / "calibration" / "pneunet_default.yaml"
 GIF_FRAME_PERIOD_S = 0.1
 FIGURE_DPI = 100
 DEFAULT_TOP_PRESSURE_PA = 60000.0  # the calibration curve's range when the file states none
+REPORT_FILES = ("report.html", "report.md", "report_sweep.png", "report_success.png", "report_outcomes.png",
+                "report_calibration.png", "report_inner_force.png", "report_snapshots.png", "report_trial.gif",
+                "report_tradeoff.png")
+"""Every file a report writes with some options; a report removes those it does not write this time."""
+UNREADABLE_LOG_ERRORS = (SoftsimError, KeyError, ValueError)
+"""What reading a damaged log raises: SoftsimError from softsim.log.mcap_read (which checks a
+closed log's CRCs and names every damage it finds), and KeyError or ValueError from the log's
+metadata records parsed here (the colour scale), which no CRC covers in a log that was not
+closed. Such a log is named in its section, not fatal."""
 
 
 @dataclass
@@ -69,15 +80,15 @@ def build_report(results_dir: str | Path, baseline_dir: str | Path | None = None
                  snapshots: bool = True) -> ReportFiles:
     """Write the report of ``results_dir``; see the module docstring.
 
-    ``trial`` picks the logged trial for the inner-force and snapshot sections (default: the
-    first log); ``bench_dir`` defaults to ``<results_dir>/../bench``.
+    ``trial`` picks the logged trial for the inner-force and snapshot sections (only its log is
+    read; default: the first readable log); ``bench_dir`` defaults to ``<results_dir>/../bench``.
     """
     results = read_results(results_dir)
     sweep = sweep_report.read_sweep_results(results.path)
-    baseline = find_baseline(results, baseline_dir)
+    runs = _runs(results, find_baseline(results, baseline_dir))
     out = results.path
     images: dict[str, bytes] = {}  # file name -> content, written once every section is made
-    sections = [_success_section(results, baseline, images), _outcome_section(results, images),
+    sections = [_success_section(runs, out, images), _outcome_section(runs, images),
                 _calibration_section(results, images)]
     if sweep is not None:
         for pooled in sections[:2]:
@@ -89,12 +100,12 @@ def build_report(results_dir: str | Path, baseline_dir: str | Path | None = None
         section.images.append(_save(sweep_report.section_figure(sweep), "report_sweep.png", images,
                                     "success and cost per point"))
         sections.insert(0, section)
-    log = _chosen_log(results, trial)
-    sections.append(_inner_force_section(log, images))
+    chosen = _chosen_log(results, trial)
+    sections.append(_inner_force_section(chosen, images))
     if snapshots:
-        sections.append(_snapshot_section(results, log, gif, images))
+        sections.append(_snapshot_section(results, chosen, gif, images))
     bench = Path(bench_dir) if bench_dir is not None else results.path.resolve().parent / "bench"
-    sections.append(_tradeoff_section(bench, images))
+    sections.append(_tradeoff_section(bench, out, images))
     title = f"softsim report: {results.path.resolve().name}"
     page = _html(title, sections, images).encode("utf-8")
     text = _markdown(title, sections).encode("utf-8") if markdown else None
@@ -102,19 +113,36 @@ def build_report(results_dir: str | Path, baseline_dir: str | Path | None = None
     written = tuple(write_atomically(out / name, content) for name, content in images.items())
     html_path = write_atomically(out / "report.html", page)
     markdown_path = write_atomically(out / "report.md", text) if text is not None else None
+    _remove_stale(out, {path.name for path in (*written, html_path, markdown_path) if path is not None})
     return ReportFiles(html_path, markdown_path, written)
+
+
+def _remove_stale(folder: Path, written: set[str]) -> None:
+    """Remove the report files of an earlier run that this one did not write (a GIF, report.md,
+    a section's PNG), so that no page links or sits beside pictures of other options."""
+    for name in REPORT_FILES:
+        if name not in written:
+            (folder / name).unlink(missing_ok=True)
 
 
 # --- sections ----------------------------------------------------------------------------------
 
-def _success_section(results: ResultsDir, baseline: ResultsDir | None, images: dict[str, bytes]) -> Section:
-    tables = {"soft": success_table(results.trials)}
+def _runs(results: ResultsDir, baseline: ResultsDir | None) -> dict[str, ResultsDir]:
+    """The folder's run and its baseline's by gripper label (``gripper_label``); the baseline's
+    label marked as such when both read alike (two soft runs of one integrator)."""
+    runs = {gripper_label(results): results}
     if baseline is not None:
-        tables["rigid"] = success_table(baseline.trials)
+        label = gripper_label(baseline)
+        runs[f"{label} baseline" if label in runs else label] = baseline
+    return runs
+
+
+def _success_section(runs: dict[str, ResultsDir], folder: Path, images: dict[str, bytes]) -> Section:
+    tables = {label: success_table(run.trials) for label, run in runs.items()}
+    sources = [f"{label} from {_shown(run.path / 'trials.csv', folder)}" for label, run in runs.items()]
     section = Section("Success per object")
-    section.text.append("Success rate over the trials of each object, with its 95 % Wilson score interval "
-                        f"(counted from {_shown(results.path / 'trials.csv')}"
-                        + (f"; rigid baseline from {_shown(baseline.path)}" if baseline else "; no rigid baseline run") + ").")
+    section.text.append("Success rate over the trials of each object, with its 95 % Wilson score interval, counted: "
+                        + ", baseline ".join(sources) + ("." if len(runs) > 1 else "; no baseline run."))
     header = ["object"]
     for gripper in tables:
         header += [f"{gripper} successes / trials", f"{gripper} rate (95 % CI)"]
@@ -138,9 +166,9 @@ def _success_section(results: ResultsDir, baseline: ResultsDir | None, images: d
 def _unfinished_note(results: ResultsDir) -> list[str]:
     """A line saying how many of the batch's trials have rows, when some have none yet (a batch
     killed or still running); nothing when all do or the folder has no scenario.yaml."""
-    if results.scenario_path is None:
+    scenario = read_scenario(results)
+    if scenario is None:
         return []
-    scenario = validate(Scenario, load_document(results.scenario_path))
     expected = scenario.trials_per_object * len(scenario.objects)
     if len(results.trials) >= expected:
         return []
@@ -148,11 +176,20 @@ def _unfinished_note(results: ResultsDir) -> list[str]:
             "running): the same softsim run with --resume completes it."]
 
 
-def _outcome_section(results: ResultsDir, images: dict[str, bytes]) -> Section:
-    counts = outcome_counts(results.trials)
+def _outcome_section(runs: dict[str, ResultsDir], images: dict[str, bytes]) -> Section:
+    counts = {label: outcome_counts(run.trials) for label, run in runs.items()}
     section = Section("Outcomes")
-    section.text.append("How the trials ended: " + ", ".join(OUTCOMES) + " (definitions: softsim.task.trial).")
-    section.table = (["object", *OUTCOMES], [[name, *(str(c[o]) for o in OUTCOMES)] for name, c in counts.items()])
+    section.text.append("How the trials ended: " + ", ".join(OUTCOMES) + " (definitions: softsim.task.trial)"
+                        + (f"; a row and a bar per gripper ({', '.join(counts)}, the second hatched)."
+                           if len(counts) > 1 else "."))
+    if len(counts) == 1:
+        (per_object,) = counts.values()
+        section.table = (["object", *OUTCOMES], [[name, *(str(c[o]) for o in OUTCOMES)] for name, c in per_object.items()])
+    else:
+        objects = dict.fromkeys(name for per_object in counts.values() for name in per_object)
+        section.table = (["object", "gripper", *OUTCOMES],
+                         [[name, label, *(str(per_object[name][o]) for o in OUTCOMES)]
+                          for name in objects for label, per_object in counts.items() if name in per_object])
     section.images.append(_save(figures.outcome_figure(counts), "report_outcomes.png", images,
                                 "outcome breakdown"))
     return section
@@ -163,7 +200,7 @@ def _calibration_section(results: ResultsDir, images: dict[str, bytes]) -> Secti
     try:
         calibration_path = _calibration_file(results)
     except MissingFile as missing:
-        section.text.append(_missing_text(missing, "the description"))
+        section.text.append(_missing_text(missing, "the description", results.path))
         return section
     if calibration_path is None:
         section.text.append("No calibration file named by the description (its channels carry their maps "
@@ -176,8 +213,8 @@ def _calibration_section(results: ResultsDir, images: dict[str, bytes]) -> Secti
     if data_path is not None:
         pressure_pa, tip_angle_rad = read_calibration_csv(data_path)
     top_pa = calibration.pressure_range_pa[1] if calibration.pressure_range_pa else DEFAULT_TOP_PRESSURE_PA
-    section.text.append(f"Map {bending_map.model}, parameters {', '.join(f'{v:.6g}' for v in bending_map.parameters)} "
-                        f"(from {_shown(calibration_path)}); data: {_shown(data_path) if data_path else 'not found'}.")
+    section.text.append(f"Map {_map_text(bending_map)} (from {_shown(calibration_path, results.path)}); "
+                        f"data: {_shown(data_path, results.path) if data_path else 'not found'}.")
     if calibration.residual_rms_rad is not None:
         points = calibration.n_points if calibration.n_points is not None else "?"
         section.text.append(f"Residual RMS {calibration.residual_rms_rad:.4g} rad over {points} points.")
@@ -188,19 +225,35 @@ def _calibration_section(results: ResultsDir, images: dict[str, bytes]) -> Secti
     return section
 
 
-def _inner_force_section(log: TrialLog | None, images: dict[str, bytes]) -> Section:
+def _map_text(bending_map: BendingMap) -> str:
+    """A map's model, formula and parameters by name and unit, as docs/calibration.md gives them."""
+    if bending_map.model == "saturating":
+        formula, names = "theta = theta_max (1 - exp(-P / p_0))", [("theta_max", "rad"), ("p_0", "Pa")]
+    else:
+        formula = "theta = sum_k c_k P^k"
+        names = [(f"c_{k}", "rad/Pa" if k == 1 else f"rad/Pa^{k}") for k in range(1, len(bending_map.parameters) + 1)]
+    values = ", ".join(f"{name} = {value:.6g} {unit}" for (name, unit), value in zip(names, bending_map.parameters))
+    return f"{bending_map.model}, {formula} (theta in rad, P in Pa): {values}"
+
+
+def _inner_force_section(chosen: ChosenLog, images: dict[str, bytes]) -> Section:
     section = Section("Inner force over a trial")
+    section.text += _unreadable_text(chosen)
+    log = chosen.log
     if log is None:
-        section.text.append("No trial log (logs/*.mcap) in this folder.")
+        section.text.append("No readable trial log." if chosen.unreadable else "No trial log (logs/*.mcap) in this folder.")
         return section
-    if len(log.time_s) == 0 or not log.soft_joints:
-        section.text.append(f"{log.path.name} holds no joint samples.")
+    samples = len(log.time_s)
+    if not log.soft_joints:
+        section.text.append(f"{_trial_text(log)}: logs/{log.path.name} names no soft joints, so nothing to plot.")
         return section
-    info = log.metadata.get("softsim", {})
+    if samples < 2:  # a curve over time needs two (a trial that diverged at once logs its start alone)
+        section.text.append(f"{_trial_text(log)}: logs/{log.path.name} holds {samples} joint "
+                            f"sample{'' if samples == 1 else 's'}, too few to plot over time.")
+        return section
     scale = log.colour_scale
     section.text.append(
-        f"Trial {info.get('trial', '?')} ({info.get('object', '?')}, seed {info.get('seed', '?')}, outcome "
-        f"{log.outcome or 'not recorded: the log was not closed'}), read back from logs/{log.path.name}: "
+        f"{_trial_text(log)}, read back from logs/{log.path.name}: "
         "|elastic torque| of each segment's soft joint, the solver's -k (q - q_rest(P))"
         + (f", on the file's colour scale {scale.min_nm:.3g}-{scale.max_nm:.3g} N m ({scale.colormap})." if scale else "."))
     section.images.append(_save(figures.inner_force_figure(log), "report_inner_force.png", images,
@@ -208,17 +261,36 @@ def _inner_force_section(log: TrialLog | None, images: dict[str, bytes]) -> Sect
     return section
 
 
-def _snapshot_section(results: ResultsDir, log: TrialLog | None, gif: bool,
+def _trial_text(log: TrialLog) -> str:
+    """Which trial a log is of and how it ended."""
+    info = log.metadata.get("softsim", {})
+    return (f"Trial {info.get('trial', '?')} ({info.get('object', '?')}, seed {info.get('seed', '?')}, outcome "
+            f"{log.outcome or 'not recorded: the log was not closed'})")
+
+
+def _unreadable_text(chosen: ChosenLog) -> list[str]:
+    """The logs passed over, each with why."""
+    if not chosen.unreadable:
+        return []
+    return ["Unreadable, left out: " + "; ".join(chosen.unreadable) + "."]
+
+
+def _snapshot_section(results: ResultsDir, chosen: ChosenLog, gif: bool,
                       images: dict[str, bytes]) -> Section:
     section = Section("Snapshots of a trial")
+    log = chosen.log
     if log is None or results.scenario_path is None:
-        section.text.append("Needs a trial log and the resolved scenario (scenario.yaml) in this folder.")
+        section.text += _unreadable_text(chosen)
+        section.text.append("Needs a readable trial log and the resolved scenario (scenario.yaml) in this folder.")
         return section
     observer = SnapshotObserver(frame_period_s=GIF_FRAME_PERIOD_S if gif else None)
     try:
         result = _rerun(results.scenario_path, log, observer)
     except MissingFile as missing:
-        section.text.append(_missing_text(missing, "the robot and the object to re-run the trial"))
+        section.text.append(_missing_text(missing, "the robot and the object to re-run the trial", results.path))
+        return section
+    except SoftsimError as refused:  # a folder this softsim would not run now (a check added since)
+        section.text.append(f"The trial cannot be re-run: {_error_text(refused, results.path)}")
         return section
     if not observer.event_frames:
         section.text.append(f"The re-run rendered no frames ({result}).")
@@ -235,51 +307,84 @@ def _snapshot_section(results: ResultsDir, log: TrialLog | None, gif: bool,
     return section
 
 
-def _tradeoff_section(bench_dir: Path, images: dict[str, bytes]) -> Section:
+def _tradeoff_section(bench_dir: Path, folder: Path, images: dict[str, bytes]) -> Section:
     section = Section("Speed and accuracy")
-    tables = bench_tables(bench_dir)
-    figure = figures.tradeoff_figure(tables) if tables else None
+    tables = bench_tables(bench_dir, tuple(panel.table for panel in figures.TRADEOFF_PANELS))
+    panels = figures.tradeoff_points(tables.rows)
+    figure = figures.tradeoff_figure(tables.rows)
+    shown = _shown(bench_dir, folder)
     if figure is None:
-        section.text.append(f"No bench results with speed and error columns in {_shown(bench_dir)} (run softsim bench).")
-        return section
-    shown = [panel.table for panel in figures.TRADEOFF_PANELS if tables.get(panel.table)]
-    section.text.append(f"From {_shown(bench_dir)}: " + ", ".join(f"{name}.csv" for name in shown) + ".")
-    section.images.append(_save(figure, "report_tradeoff.png", images, "speed and accuracy trade-off"))
+        section.text.append(f"No bench results with speed and error columns in {shown} (run softsim bench).")
+    else:
+        plotted = [f"{panel.panel.table}.csv" for panel in panels if panel.points]
+        section.text.append(f"From {shown}: {', '.join(plotted)}.")
+        section.images.append(_save(figure, "report_tradeoff.png", images, "speed and accuracy trade-off"))
+    section.text += [f"Not read, damaged: {_error_text(error, folder)}" for error in tables.damaged.values()]
+    section.text += [f"{panel.panel.table}.csv: {len(panel.left_out)} row{'' if len(panel.left_out) == 1 else 's'} "
+                     f"not plotted: {'; '.join(panel.left_out)}." for panel in panels if panel.left_out]
     return section
 
 
-def _missing_text(missing: MissingFile, needed: str) -> str:
+def _missing_text(missing: MissingFile, needed: str, folder: Path) -> str:
     """Why a section that needs a file scenario.yaml names is empty."""
-    return (f"This section needs {needed}, which scenario.yaml names but which is not there ({missing}): "
+    return (f"This section needs {needed}, which scenario.yaml names but which is not there "
+            f"({_error_text(missing, folder)}): "
             "a results folder names its files relative to itself, so move or copy it together with them.")
 
 
 # --- inputs ------------------------------------------------------------------------------------
 
-def _chosen_log(results: ResultsDir, trial: int | None) -> TrialLog | None:
-    """The log of ``trial`` (by its metadata), or the first log; a trial asked for that has no
-    log is an error naming the logged ones."""
-    logged = []
-    for path in results.logs:
-        log = read_trial_log(path)
-        number = log.metadata.get("softsim", {}).get("trial")
-        if trial is None or number == str(trial):
-            return log
-        logged.append(number)
-    if trial is not None:
-        have = f"logged: {', '.join(sorted(logged, key=int))}" if logged else "no trial was logged"
+@dataclass(frozen=True)
+class ChosenLog:
+    """The log the inner-force and snapshot sections show, and the logs passed over as unreadable."""
+
+    log: TrialLog | None
+    unreadable: tuple[str, ...] = ()  # "logs/0.mcap: why", in the order tried
+
+
+def _chosen_log(results: ResultsDir, trial: int | None) -> ChosenLog:
+    """The first readable log (in trial order), or the log of ``trial`` alone (``<trial>.mcap``:
+    no other log is read); a trial asked for that has no log is an error naming the logged ones."""
+    unreadable = []
+    for path in results.logs if trial is None else (_log_of_trial(results, trial),):
+        try:
+            return ChosenLog(_read_log(path), tuple(unreadable))
+        except UNREADABLE_LOG_ERRORS as error:
+            why = error.message if isinstance(error, SoftsimError) else f"damaged data, {type(error).__name__}: {error}"
+            unreadable.append(f"logs/{path.name}: {why}")
+    return ChosenLog(None, tuple(unreadable))
+
+
+def _log_of_trial(results: ResultsDir, trial: int) -> Path:
+    path = next((log for log in results.logs if log.name == f"{trial}.mcap"), None)
+    if path is None:
+        have = f"logged: {', '.join(log.stem for log in results.logs)}" if results.logs else "no trial was logged"
         raise SoftsimError(f"no log of trial {trial} in {results.path / 'logs'} ({have}; "
                            "logging.mcap_trials sets how many are)", field_path="--trial")
-    return None
+    return path
+
+
+def _read_log(path: Path) -> TrialLog:
+    """A trial log with the metadata its sections read parsed now: a damaged record makes the
+    log unreadable here rather than failing the report in a figure."""
+    log = read_trial_log(path)
+    _ = log.colour_scale, log.efforts_of([joint["name"] for joint in log.soft_joints]), _logged_numbers(log)
+    return log
+
+
+def _logged_numbers(log: TrialLog) -> tuple[int, int]:
+    """The trial number and seed a log's ``softsim`` record holds (0 where it has none)."""
+    info = log.metadata.get("softsim", {})
+    return int(info.get("trial", 0)), int(info.get("seed", 0))
 
 
 def _calibration_file(results: ResultsDir) -> Path | None:
     """The calibration file of the first of the scenario's description's channels that names one,
     else the shipped default."""
     if results.scenario_path is not None:
-        from softsim.task.scenario import load_scenario
+        from softsim.task.scenario import read_scenario_as_written
 
-        description = Path(load_scenario(results.scenario_path).robot.description)
+        description = Path(read_scenario_as_written(results.scenario_path).robot.description)
         if not is_yaml_description(description):  # a .urdf(.xacro) carries its maps, no file
             return None
         loaded = load_description(description)  # as the run read it, not a second raw parse
@@ -311,21 +416,29 @@ def _rerun(scenario_path: Path, log: TrialLog, observer: SnapshotObserver) -> st
     name = info.get("object", "")
     if name not in scenario.object_labels:
         return f"object {name!r} of the log is not in the scenario"
-    spec = TrialSpec(int(info.get("trial", 0)), scenario.object_labels.index(name), name, int(info.get("seed", 0)))
+    trial, seed = _logged_numbers(log)
+    spec = TrialSpec(trial, scenario.object_labels.index(name), name, seed)
     result = run_trial(scenario, spec, observers=(observer,))
     return f"{result.outcome}: {result.reason}"
 
 
 # --- output ------------------------------------------------------------------------------------
 
-def _shown(path: Path) -> str:
-    """A path as the report names it: from the folder the report was made in when it lies below
-    it (``results/default/summary.csv``), else absolute; one form for every path in the text."""
+def _shown(path: Path, folder: Path) -> str:
+    """A path as the report names it: relative to the report's own folder (``trials.csv``,
+    ``../bench``), as its links are, so the text reads the same wherever it is opened from."""
     absolute = Path(path).resolve()
     try:
-        return str(absolute.relative_to(Path.cwd().resolve()))
-    except ValueError:
+        return os.path.relpath(absolute, Path(folder).resolve())
+    except ValueError:  # on another drive (Windows) there is no relative path
         return str(absolute)
+
+
+def _error_text(error: SoftsimError, folder: Path) -> str:
+    """An input error as the CLI prints it, its file named relative to the report's folder."""
+    where = error.location
+    shown = Location(_shown(where.file, folder) if where.file is not None else None, where.line, where.col)
+    return str(SoftsimError(error.message, shown, error.field_path))
 
 
 def _save(figure: Figure, name: str, images: dict[str, bytes], alt: str) -> tuple[str, str]:

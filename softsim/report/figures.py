@@ -18,6 +18,7 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 from matplotlib.transforms import Bbox  # noqa: E402
 
@@ -66,21 +67,36 @@ def _object_ticks(axes, objects: list[str]) -> None:
     axes.set_xticks(np.arange(len(objects)), objects, rotation=30 if crowded else 0, ha="right" if crowded else "center")
 
 
-def outcome_figure(counts: dict[str, dict[str, int]]) -> Figure:
-    """Stacked bars: how each object's trials ended."""
+GRIPPER_HATCHES = ("", "//", "..", "xx")
+"""How the bars of each gripper (the folder's, then its baseline's) are told apart in the outcome figure."""
+
+
+def outcome_figure(counts: dict[str, dict[str, dict[str, int]]]) -> Figure:
+    """Stacked bars: how each object's trials ended, a bar per gripper ({gripper: {object:
+    {outcome: n}}}) side by side, the second hatched."""
     figure = Figure(figsize=(8, 3.5), layout="constrained")
     axes = figure.add_subplot()
-    objects = list(counts)
-    bottom = np.zeros(len(objects))
-    for outcome in OUTCOMES:
-        values = np.array([counts[name].get(outcome, 0) for name in objects], dtype=float)
-        if values.any():
-            axes.bar(objects, values, bottom=bottom, label=outcome, color=OUTCOME_COLOURS[outcome])
-            bottom += values
+    objects = list(dict.fromkeys(name for per_object in counts.values() for name in per_object))
+    width = 0.8 / max(1, len(counts))
+    drawn: list[str] = []
+    for k, (gripper, per_object) in enumerate(counts.items()):
+        x = np.arange(len(objects)) + (k - (len(counts) - 1) / 2) * width
+        bottom = np.zeros(len(objects))
+        for outcome in OUTCOMES:
+            values = np.array([per_object.get(name, {}).get(outcome, 0) for name in objects], dtype=float)
+            if values.any():
+                axes.bar(x, values, width, bottom=bottom, color=OUTCOME_COLOURS[outcome],
+                         hatch=GRIPPER_HATCHES[k % len(GRIPPER_HATCHES)], edgecolor="white" if k else None)
+                bottom += values
+                drawn.append(outcome)
     _object_ticks(axes, objects)
     axes.set_ylabel("trials")
     axes.yaxis.set_major_locator(MaxNLocator(integer=True))  # trials come whole
-    axes.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    handles = [Patch(color=OUTCOME_COLOURS[o], label=o) for o in OUTCOMES if o in drawn]
+    if len(counts) > 1:  # which bar is whose
+        handles += [Patch(facecolor="white", edgecolor="0.3", hatch=GRIPPER_HATCHES[k % len(GRIPPER_HATCHES)],
+                          label=gripper) for k, gripper in enumerate(counts)]
+    axes.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     return figure
 
 
@@ -205,20 +221,52 @@ TRADEOFF_PANELS = (
 )
 
 
-def tradeoff_figure(bench: dict[str, list[dict[str, str]]]) -> Figure | None:
-    """One panel per bench table of :data:`TRADEOFF_PANELS` found in ``bench`` (None when none
-    is): accuracy against the real-time factor on a log axis, faster to the right. Points are
-    numbered from the slowest; a key beside each panel names their settings, and rings the rows
-    the bench marks ``pareto``."""
+Point = tuple[float, float, str, bool]
+"""A trade-off point: real-time factor, value, its setting, on the Pareto front."""
+
+
+@dataclass(frozen=True)
+class PanelPoints:
+    """A panel's points (slowest first) and, for each row of its table left out, its setting and why."""
+
+    panel: TradeoffPanel
+    points: list[Point]
+    left_out: list[str]
+
+
+def tradeoff_points(bench: dict[str, list[dict[str, str]]]) -> list[PanelPoints]:
+    """The points of each panel of :data:`TRADEOFF_PANELS` whose table is in ``bench``; a row
+    without a finite, positive speed and a finite value (a diverged setting, an old CSV without
+    the columns) is left out, and said."""
     panels = []
     for panel in TRADEOFF_PANELS:
-        points = [(_from_row(panel.speed, r, math.nan), _from_row(panel.value, r, math.nan),
-                   _from_row(panel.point, r, ""), r.get("pareto") == "True")
-                  for r in bench.get(panel.table, [])]
-        points = [(x, max(y, 1e-6) if panel.log_value else y, text, on_front)  # a log axis holds no zero
-                  for x, y, text, on_front in points if math.isfinite(x) and x > 0 and math.isfinite(y)]
-        if points:
-            panels.append((panel, sorted(points)))
+        if panel.table not in bench:
+            continue
+        points, left_out = [], []
+        for row in bench[panel.table]:
+            x, y = _from_row(panel.speed, row, math.nan), _from_row(panel.value, row, math.nan)
+            setting = _from_row(panel.point, row, "a row")
+            if math.isfinite(x) and x > 0 and math.isfinite(y):
+                points.append((x, max(y, 1e-6) if panel.log_value else y, setting,  # a log axis holds no zero
+                               row.get("pareto") == "True"))
+            else:
+                left_out.append(f"{setting} ({_why_not_plotted(row)})")
+        panels.append(PanelPoints(panel, sorted(points), left_out))
+    return panels
+
+
+def _why_not_plotted(row: dict[str, str]) -> str:
+    """The bench's own status of a row (e.g. "diverged: joint speed ..."), else what it lacks."""
+    status = row.get("status", "")
+    return status if status not in ("", "ok") else "no speed or value to plot"
+
+
+def tradeoff_figure(bench: dict[str, list[dict[str, str]]]) -> Figure | None:
+    """One panel per bench table of :data:`TRADEOFF_PANELS` found in ``bench`` with a point to
+    plot (None when none has): accuracy against the real-time factor on a log axis, faster to
+    the right. Points are numbered from the slowest; a key beside each panel names their
+    settings, and rings the rows the bench marks ``pareto``."""
+    panels = [(shown.panel, shown.points) for shown in tradeoff_points(bench) if shown.points]
     if not panels:
         return None
     figure = Figure(figsize=(10, 3.8 * len(panels)), layout="constrained")
@@ -234,7 +282,7 @@ def tradeoff_figure(bench: dict[str, list[dict[str, str]]]) -> Figure | None:
 PARETO_RING = dict(marker="o", markersize=10, markerfacecolor="none", markeredgecolor="tab:red", linestyle="none")
 
 
-def _tradeoff_panel(axes, panel: TradeoffPanel, points: list[tuple[float, float, str, bool]]) -> None:
+def _tradeoff_panel(axes, panel: TradeoffPanel, points: list[Point]) -> None:
     """A panel's points, rings, axes and key (its numbers are placed once the layout is done)."""
     for x, y, _, on_front in points:
         axes.plot(x, y, "o", color="tab:blue", markersize=4)

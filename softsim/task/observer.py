@@ -4,7 +4,10 @@ The trial loop (``softsim.task.trial.run_trial``) owns the simulation; observers
 calls ``on_start`` once, ``on_sample`` every ``sample_period_s`` of simulated time rounded to
 whole steps (every step when 0; :func:`sample_steps`), ``on_event`` at each task phase change
 and at the outcome, and ``on_end`` exactly once, also when the trial diverged, failed or was
-interrupted (it is called from a ``finally``), so an observer can always close its files cleanly.
+interrupted (it is called from a ``finally``), so an observer can always close its files cleanly;
+an observer that raises there does not keep the others from theirs. ``on_end`` comes before the
+trial's pybullet client is closed: the ``SceneView`` given to ``on_start`` still shows the
+trial's last state (the logger writes it as its end sample).
 
 Data flows one way: an observer never changes the simulation, so a trial's result is the same
 whether or not anybody watches it.

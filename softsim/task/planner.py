@@ -1,7 +1,8 @@
 """The planner: IK at the task's waypoints, residual checked, and smooth joint trajectories.
 
 Waypoints are fingertip-centre ("TCP") positions with the palm facing down, turned by a yaw
-about z; the palm frame sits ``tip_depth_m`` above the TCP. IK is a Levenberg-Marquardt
+about z; the palm frame is placed so that the straight fingertips' centre (``tcp_in_palm_m``,
+from the compiled robot) is at the TCP. IK is a Levenberg-Marquardt
 iteration of our own on the arm-only model of the robot (``softsim.world.scene.arm_urdf_text``:
 the fingers are not in the palm's chain), within the joint limits, from an explicit seed (the
 previous knot), so the answer depends only on the waypoint and the seed; the forward kinematics
@@ -94,9 +95,12 @@ class Kinematics:
         self._palm_in_com = p.multiplyTransforms(*p.invertTransform(*inertial), palm.xyz_m, palm.quat_xyzw)[0]
 
     def palm_pose(self, waypoint: Waypoint):
-        """Palm frame position and orientation for a waypoint."""
-        x, y, z = waypoint.tcp_xyz_m
-        return (x, y, z + self.robot.tip_depth_m), p.getQuaternionFromEuler([0.0, 0.0, waypoint.yaw_rad])
+        """Palm frame position and orientation for a waypoint: palm down (its axes the world's,
+        turned by the yaw), the TCP at the waypoint."""
+        cos, sin = math.cos(waypoint.yaw_rad), math.sin(waypoint.yaw_rad)
+        x, y, z = self.robot.tcp_in_palm_m  # turned by the yaw (pybullet's rotateVector is float32)
+        offset = (cos * x - sin * y, sin * x + cos * y, z)
+        return tuple(np.subtract(waypoint.tcp_xyz_m, offset)), p.getQuaternionFromEuler([0.0, 0.0, waypoint.yaw_rad])
 
     def forward(self, q_rad):
         """Palm frame pose (world position, xyzw orientation) at arm joints ``q_rad``."""
@@ -143,14 +147,37 @@ class Kinematics:
     def reach(self, waypoint: Waypoint, seed_rad) -> np.ndarray:
         """IK with the residuals checked (the joints are within their limits by construction);
         SoftsimError naming the waypoint otherwise."""
-        q, position_error, angle_error = self.solve(waypoint, seed_rad)
-        if position_error > IK_TOLERANCE_M or angle_error > IK_ORIENTATION_TOLERANCE_RAD:
+        return self._checked(waypoint, *self.solve(waypoint, seed_rad))
+
+    def reach_anyhow(self, waypoint: Waypoint, seed_rad) -> np.ndarray:
+        """IK of a waypoint that a joint-space move goes to (a plan's first, from the home pose;
+        the transfer's end): from ``seed_rad``; where that does not converge, the converged
+        answer nearest the seed among those from ``IK_RESTARTS`` fixed seeds. Its branch may
+        differ from the seed's; a straight-line motion from it follows it."""
+        solution = self.solve(waypoint, seed_rad)
+        if _converged(*solution[1:]):
+            return solution[0]
+        lower, upper = (np.clip(limit, -math.pi, math.pi) for limit in
+                        (self.robot.lower_limits_rad, self.robot.upper_limits_rad))
+        seeds = np.random.default_rng(IK_RESTART_SEED).uniform(lower, upper, (IK_RESTARTS, len(lower)))
+        answers = [self.solve(waypoint, seed) for seed in seeds]
+        converged = [answer for answer in answers if _converged(*answer[1:])]
+        if converged:
+            return min(converged, key=lambda answer: float(np.linalg.norm(answer[0] - seed_rad)))[0]
+        return self._checked(waypoint, *solution)
+
+    def _checked(self, waypoint: Waypoint, q: np.ndarray, position_error: float, angle_error: float) -> np.ndarray:
+        if not _converged(position_error, angle_error):
             raise SoftsimError(
                 f"the arm cannot reach waypoint {waypoint.name!r} at "
                 f"({', '.join(f'{v:.3f}' for v in waypoint.tcp_xyz_m)}) m with the palm down: IK "
                 f"residual {position_error * 1000:.1f} mm, {math.degrees(angle_error):.1f} deg",
                 field_path=waypoint.name)
         return q
+
+
+def _converged(position_error_m: float, angle_error_rad: float) -> bool:
+    return position_error_m <= IK_TOLERANCE_M and angle_error_rad <= IK_ORIENTATION_TOLERANCE_RAD
 
 
 @dataclass(frozen=True)
@@ -200,7 +227,7 @@ def line_motion(name: str, kinematics: Kinematics, start: Waypoint, end: Waypoin
     fractions = np.linspace(0.0, 1.0, knots)
     path = [np.asarray(q_start, float)]
     for f in fractions[1:]:
-        point = Waypoint(end.name if f == 1.0 else f"{name} (knot)", tuple(a + f * (b - a)),
+        point = Waypoint(end.name if f == 1.0 else f"{end.name} {KNOT_SUFFIX}", tuple(a + f * (b - a)),
                          start.yaw_rad + f * (end.yaw_rad - start.yaw_rad))
         path.append(kinematics.reach(point, path[-1]))
     path = np.array(path)
@@ -234,7 +261,7 @@ class TaskGeometry:
     retreat: Waypoint
 
 
-def task_geometry(scenario, object_index: int, object_spec, tip_depth_m: float) -> TaskGeometry:
+def task_geometry(scenario, object_index: int, object_spec) -> TaskGeometry:
     """Waypoints for picking object ``object_index`` at the station and placing it in the box.
 
     The TCP is the fingertips' centre (straight fingers). At the grasp the fingertips are at the
@@ -242,7 +269,6 @@ def task_geometry(scenario, object_index: int, object_spec, tip_depth_m: float) 
     above the belt); the approach is ``approach_clearance_m`` above the object's top; the lift
     rises ``lift_clearance_m``; the release is ``release_tip_height_m`` above the box rim.
     """
-    del tip_depth_m  # waypoints are TCP positions; the kinematics adds the palm offset
     task = scenario.task
     entry = scenario.objects[object_index]
     belt = scenario.world.conveyor
@@ -297,12 +323,12 @@ def plan_arm(scenario, kinematics: Kinematics, geometry: TaskGeometry) -> ArmPla
     speed = kinematics.robot.speed_limits_rad_s * robot.max_joint_speed_fraction
     accel = robot.max_joint_accel_rad_s2
     minimum = scenario.task.min_segment_s
-    start = kinematics.reach(geometry.approach, kinematics.home_rad)
+    start = kinematics.reach_anyhow(geometry.approach, kinematics.home_rad)
     descend, q_grasp = line_motion("approach", kinematics, geometry.approach, geometry.grasp, start, dt,
                                    speed, accel, minimum)
     lift, q_lift = line_motion("lift", kinematics, geometry.grasp, geometry.lift, q_grasp, dt, speed, accel,
                                minimum)
-    q_above = kinematics.reach(geometry.above_box, q_lift)
+    q_above = kinematics.reach_anyhow(geometry.above_box, q_lift)
     transfer = joint_motion("transfer", q_lift, q_above, dt, speed, accel, minimum)
     lower, q_release = line_motion("transfer", kinematics, geometry.above_box, geometry.release, q_above, dt,
                                    speed, accel, minimum)
@@ -312,7 +338,13 @@ def plan_arm(scenario, kinematics: Kinematics, geometry: TaskGeometry) -> ArmPla
 
 
 HOME_RAD = (0.0, 0.0, -1.0, 0.0, 1.0, 0.0)
-"""Seed of each plan's first IK (elbow up, wrist down), rad: the rest of the plan follows its branch."""
+"""First seed of each plan's first IK (the xArm 6 elbow up, wrist down), rad: the rest of the
+plan follows its branch."""
+IK_RESTARTS = 32
+IK_RESTART_SEED = 0
+"""Seeds the first IK tries after the home pose, drawn uniformly within the joint limits (a
+continuous joint's within +-pi) by a fixed generator: the home pose suits the xArm 6, and
+another arm's (a UR5 from DH parameters) first waypoint lies on a branch it does not lead to."""
 
 
 def _kinematics(robot_config, gravity_m_s2: float) -> Kinematics:
@@ -342,7 +374,7 @@ def plan_for(scenario, object_index: int) -> ArmPlan:
 
 @functools.lru_cache(maxsize=64)
 def _plan(scenario, object_index: int, kinematics: Kinematics, spec) -> ArmPlan:
-    return plan_arm(scenario, kinematics, task_geometry(scenario, object_index, spec, kinematics.robot.tip_depth_m))
+    return plan_arm(scenario, kinematics, task_geometry(scenario, object_index, spec))
 
 
 def check_reach(scenario, document: SourceDocument) -> None:
@@ -372,8 +404,13 @@ def check_reach(scenario, document: SourceDocument) -> None:
             raise document.error(_waypoint_field(error.field_path, scenario), error.message) from None
 
 
+KNOT_SUFFIX = "(on the line to it)"
+"""Names a point of a straight-line motion after the waypoint it leads to."""
+
+
 def _waypoint_field(waypoint_name: str, scenario) -> tuple:
-    """The scenario field a waypoint's position comes from."""
+    """The scenario field a waypoint's position (or a line's point leading to it) comes from."""
+    waypoint_name = waypoint_name.removesuffix(f" {KNOT_SUFFIX}")
     if waypoint_name in ("transfer", "release", "retreat"):
         return ("task", "place_xy_m") if scenario.task.place_xy_m is not None else ("world", "box", "position_m")
     if waypoint_name == "lift":

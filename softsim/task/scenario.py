@@ -41,6 +41,9 @@ class DescriptionOverrides(StrictModel):
     dofs: tuple[Literal["bend", "lateral", "twist", "stretch"], ...] | None = Field(
         None, min_length=1, description="Soft-joint DOFs per segment."
     )
+    joint_placement: Literal["midpoint", "ends"] | None = Field(
+        None, description="Where each segment's soft joint sits (docs/description.md)."
+    )
     finger_radius_m: float | None = Field(
         None, gt=0, description="Distance of the finger roots from the palm axis (m)."
     )
@@ -50,6 +53,8 @@ class DescriptionOverrides(StrictModel):
 OVERRIDDEN_FIELDS = {
     "segments": (("gripper", "fingers", "template", "segments"), ("gripper", "fingers", int, "segments")),
     "dofs": (("gripper", "fingers", "template", "dofs"), ("gripper", "fingers", int, "dofs")),
+    "joint_placement": (("gripper", "fingers", "template", "joint_placement"),
+                        ("gripper", "fingers", int, "joint_placement")),
     "finger_radius_m": (("gripper", "fingers", "radius_m"), ("gripper", "fingers", int, "radius_m")),
     "palm_radius_m": (("gripper", "palm", "radius_m"),),
 }
@@ -285,10 +290,17 @@ def load_scenario(path: str | Path) -> Scenario:
     private pybullet client, so this takes a fraction of a second.
     """
     document = load_document(path)
-    scenario = validate(Scenario, document)
-    scenario = _resolve(scenario, document)
+    scenario = _resolve(validate(Scenario, document), document)
     check_with_robot(scenario, document)
     return scenario
+
+
+def read_scenario_as_written(path: str | Path) -> Scenario:
+    """A scenario file's fields validated and its paths resolved, without the checks against
+    the robot: what a results folder's ``scenario.yaml`` ran, even where this softsim would now
+    refuse it (the report reads its description from there)."""
+    document = load_document(path)
+    return _resolve(validate(Scenario, document), document)
 
 
 PYTHON_SCENARIO = Path("<scenario built in Python>")
@@ -327,6 +339,7 @@ def check_with_robot(scenario: Scenario, document: SourceDocument) -> None:
         raise document.error(("robot", "description"), "the description has no air channel (no softsim:channel "
                              "tag): nothing would close the gripper")
     _check_link_count(scenario, compiled, document)
+    _check_rigid_jaws(scenario, compiled, document)
     _check_pressures(scenario, compiled.channels, document)
     check_reach(scenario, document)
 
@@ -334,12 +347,22 @@ def check_with_robot(scenario: Scenario, document: SourceDocument) -> None:
 def _check_link_count(scenario: Scenario, compiled, document: SourceDocument) -> None:
     """Raise, at the override or else the description, if the robot has more links than pybullet
     reports the state of once its fixed links are merged (one link per movable joint)."""
-    from softsim.world.scene import link_limit_problem
+    from softsim.description.fixed_frames import link_limit_problem
 
-    problem = link_limit_problem(compiled.arm_joint_count + compiled.soft_joint_count, compiled)
+    problem = link_limit_problem(compiled.arm_joint_count + compiled.soft_joint_count, compiled.soft_joint_count)
     if problem:
         where = ("robot", "overrides", "segments") if scenario.robot.overrides.segments is not None else ("robot", "description")
         raise document.error(where, problem)
+
+
+def _check_rigid_jaws(scenario: Scenario, compiled, document: SourceDocument) -> None:
+    """The rigid baseline is a rigid gripper of the same geometry: each finger one rigid jaw on
+    one servoed joint. Refuse it with more segments: a chain of servoed joints is not rigid in
+    pybullet's iterative contact solve; it folds into a zigzag on contact and holds nothing."""
+    if scenario.robot.integrator == "rigid" and any(tag.segment > 0 for tag in compiled.soft_joints):
+        raise document.error(("robot", "integrator"), "the rigid baseline needs one segment per finger, one rigid "
+                             "jaw on one servo: set robot.overrides {segments: 1, joint_placement: ends} (a "
+                             "chain of servoed segments folds into a zigzag on contact and holds nothing)")
 
 
 def _check_pressures(scenario: Scenario, channels, document: SourceDocument) -> None:

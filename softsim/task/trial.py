@@ -19,6 +19,7 @@ Outcomes (the first that applies):
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import time
@@ -253,14 +254,15 @@ def run_trial(scenario, spec: TrialSpec, observers=(), plan: ArmPlan | None = No
         outcome, reason = "error", f"{type(error).__name__}: {error}"
     finally:
         result = _result(spec, outcome, reason, record, draw, scenario, time.perf_counter() - wall_start)
-        try:
-            for observer in started:
-                observer.on_event(record.sim_time_s, "outcome", f"{outcome}: {reason}")
-        finally:
-            for observer in started:
-                observer.on_end(outcome, reason, result.metrics())
+        # every observer is told and closed, and the client closed after them, even when one of
+        # them raises (its error is raised after the rest have run)
+        with contextlib.ExitStack() as closing:
             if scene is not None:
-                scene.close()
+                closing.callback(scene.close)
+            for observer in reversed(started):
+                closing.callback(observer.on_end, outcome, reason, result.metrics())
+            for observer in reversed(started):
+                closing.callback(observer.on_event, record.sim_time_s, "outcome", f"{outcome}: {reason}")
     return result
 
 

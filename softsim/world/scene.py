@@ -39,7 +39,8 @@ import xml.etree.ElementTree as ET
 
 from softsim.atomic_file import write_atomically
 from softsim.description.compiler import CompiledModel, compile_description, compile_file, is_yaml_description
-from softsim.description.fixed_frames import CarriedFrame, carried_frames, merge_fixed_links
+from softsim.description.fixed_frames import (CarriedFrame, carried_frames, compose_poses, inverse_pose,
+                                              link_limit_problem, merge_fixed_links)
 from softsim.description.model import (CylinderPalm, FileCalibration, FingerLayout, UrdfArm, check_description,
                                        load_description)
 from softsim.source import file_stamps
@@ -56,9 +57,6 @@ from softsim.world.objects import ObjectSpec, spawn
 
 ARM_LINKS_WITHOUT_COLLISION = ("link_base", "link1", "link2", "link3", "link4", "link5", "link6")
 PALM_LINK = "palm"
-PYBULLET_MAX_LINKS = 128
-"""pybullet's MAX_DEGREE_OF_FREEDOM (SharedMemoryPublic.h): a body with more links loads, but
-reading its link or joint states fails (``getLinkState failed``)."""
 
 
 COMPILED_KEPT = 8
@@ -100,8 +98,8 @@ def _compile_robot(robot) -> tuple[CompiledModel, tuple[Path, ...]]:
     description = loaded.description
     gripper = description.gripper
     fingers = gripper.fingers
-    template_update = {k: v for k, v in (("segments", overrides.segments), ("dofs", overrides.dofs))
-                       if v is not None}
+    template_update = {k: v for k, v in (("segments", overrides.segments), ("dofs", overrides.dofs),
+                                         ("joint_placement", overrides.joint_placement)) if v is not None}
     if isinstance(fingers, FingerLayout):
         update = {"template": fingers.template.model_copy(update=template_update)}
         if overrides.finger_radius_m is not None:
@@ -195,20 +193,24 @@ def load_robot_body(client: int, compiled: CompiledModel, base_xyz_m=(0.0, 0.0, 
     SoftsimError if the merged robot has more links than pybullet can report the state of.
     """
     body = _load_urdf(client, scene_urdf_text(compiled, visuals), base_xyz_m)
-    problem = link_limit_problem(p.getNumJoints(body, physicsClientId=client), compiled)
+    problem = link_limit_problem(p.getNumJoints(body, physicsClientId=client), compiled.soft_joint_count)
     if problem:
         raise SoftsimError(problem, field_path="robot.overrides.segments")
     return body
 
 
-def link_limit_problem(links: int, compiled: CompiledModel) -> str | None:
-    """What is wrong with a robot of ``links`` links once its fixed links are merged (one per
-    movable joint), or None within pybullet's limit."""
-    if links <= PYBULLET_MAX_LINKS:
-        return None
-    return (f"the robot has {links} links once fixed links are merged ({compiled.soft_joint_count} soft "
-            f"joints); pybullet reports the state of at most {PYBULLET_MAX_LINKS} links per body: use "
-            "fewer segments or fingers")
+def finger_link_names(urdf_text: str, fingers) -> set[str]:
+    """The links of the fingers named: every link below each finger's root link ``F_root``, by
+    the URDF's joints (a finger's name may contain ``_`` or be a prefix of a link name)."""
+    children: dict[str, list[str]] = {}
+    for joint in ET.fromstring(urdf_text).iter("joint"):
+        children.setdefault(joint.find("parent").get("link"), []).append(joint.find("child").get("link"))
+    found, stack = set(), [f"{finger}_root" for finger in fingers]
+    while stack:
+        link = stack.pop()
+        found.add(link)
+        stack.extend(children.get(link, ()))
+    return found
 
 
 def connect(dt_s: float, gravity_m_s2: float, solver_iterations: int = 50) -> int:
@@ -238,10 +240,16 @@ class RobotBody:
     speed_limits_rad_s: np.ndarray
     lower_limits_rad: np.ndarray
     upper_limits_rad: np.ndarray
-    tip_depth_m: float
-    """Distance from the palm frame down to the fingertips of the straight fingers."""
+    tcp_in_palm_m: tuple[float, float, float]
+    """The centre of the straight fingers' tips (the TCP) in the palm frame (m): the fingers point
+    along the palm's -z, so its z is minus the tip depth."""
     palm_in_link: CarriedFrame
     """The palm frame as a fixed pose in link ``palm_link`` (the palm is merged into it)."""
+
+    @property
+    def tip_depth_m(self) -> float:
+        """Distance from the palm frame down its -z axis to the straight fingertips' centre."""
+        return -self.tcp_in_palm_m[2]
 
     def palm_pose(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """The palm frame's world position (m) and orientation (xyzw) at the current joint state."""
@@ -251,7 +259,7 @@ class RobotBody:
 def frame_pose(client: int, body: int, link: int, frame: CarriedFrame):
     """World pose of ``frame``, a fixed pose in link ``link`` of ``body`` (forward kinematics run)."""
     state = p.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)
-    return p.multiplyTransforms(state[4], state[5], frame.xyz_m, frame.quat_xyzw)
+    return compose_poses((state[4], state[5]), (frame.xyz_m, frame.quat_xyzw))
 
 
 def load_robot(client: int, compiled: CompiledModel, base_xyz_m, pads: PadContact,
@@ -271,11 +279,15 @@ def load_robot(client: int, compiled: CompiledModel, base_xyz_m, pads: PadContac
     palm_frame = frames[PALM_LINK]
     palm = links[palm_frame.carrier]
     fingers = {t.finger for t in compiled.soft_joints}
-    finger_links = frozenset(i for n, i in links.items() if n.split("_")[0] in fingers)
+    finger_links = frozenset(links[name] for name in finger_link_names(compiled.urdf_text, fingers) if name in links)
     pads.apply(client, body, finger_links | {palm})
-    palm_z = frame_pose(client, body, palm, palm_frame)[0][2]
+    # in the palm frame, whatever pose the arm's zero puts the palm in
+    to_palm = inverse_pose(frame_pose(client, body, palm, palm_frame))
     tips = [frames[f"{f}_tip"] for f in sorted(fingers)]
-    tip_z = np.mean([frame_pose(client, body, links[t.carrier], t)[0][2] for t in tips])
+    tcp = np.mean([compose_poses(to_palm, frame_pose(client, body, links[t.carrier], t))[0] for t in tips], axis=0)
+    if not tcp[2] < 0:
+        raise SoftsimError(f"the straight fingertips are {tcp[2]:.3f} m along the palm's +z; fingers point along "
+                           "its -z (docs/description.md, mount.rpy_rad)", field_path="robot.description")
     return RobotBody(
         client=client, body=body, compiled=compiled, links=links, arm_joints=arm_joints,
         palm_link=palm, finger_links=finger_links,
@@ -283,7 +295,7 @@ def load_robot(client: int, compiled: CompiledModel, base_xyz_m, pads: PadContac
         speed_limits_rad_s=np.array([limit.velocity for limit in compiled.arm_joint_limits]),
         lower_limits_rad=np.array([limit.lower for limit in compiled.arm_joint_limits]),
         upper_limits_rad=np.array([limit.upper for limit in compiled.arm_joint_limits]),
-        tip_depth_m=abs(float(palm_z - tip_z)),
+        tcp_in_palm_m=tuple(float(v) for v in tcp),
         palm_in_link=palm_frame,
     )
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -248,14 +250,25 @@ def test_logarithmic_decrement_matches_successive_peaks():
 
 @pytest.mark.parametrize("sample_hz", [120, 240])
 @pytest.mark.parametrize("damping_ratio", [0.0, 0.02, 0.1, 0.3])
-def test_free_vibration_damping_estimate_recovers_an_exact_oscillator(sample_hz, damping_ratio):
+def test_free_vibration_estimate_recovers_an_exact_oscillator(sample_hz, damping_ratio):
     """The benches' estimate (softsim.bench.measurements), sampled at a solver step, with the
-    rest position offset: the swings it fits are offset-free."""
-    from softsim.bench.measurements import _damping_from_swings
+    rest position offset and over a record that is no whole number of cycles: the damped
+    frequency and the ratio both to 1e-6 (counting crossings about the mean read ratio 0.1's
+    frequency 1 % low)."""
+    from softsim.bench.measurements import fitted_first_mode
 
-    t = np.arange(1, int(1.5 * sample_hz) + 1) / sample_hz
+    t = np.arange(1, int(1.37 * sample_hz) + 1) / sample_hz
     x = damped_oscillator(t, 7.3, damping_ratio, 1.0).displacement_m + 0.01
-    assert _damping_from_swings(x) == pytest.approx(damping_ratio, rel=0.01, abs=1e-4)
+    frequency_hz, measured_ratio = fitted_first_mode(t, x)
+    assert frequency_hz == pytest.approx(7.3 * math.sqrt(1 - damping_ratio**2), rel=1e-6)
+    assert measured_ratio == pytest.approx(damping_ratio, rel=1e-6, abs=1e-9)
+
+
+def test_a_signal_that_does_not_oscillate_has_no_fitted_mode():
+    from softsim.bench.measurements import fitted_first_mode
+
+    t = np.linspace(0, 1, 240)
+    assert all(math.isnan(v) for v in fitted_first_mode(t, np.exp(-5 * t)))
 
 
 # --- discrete chain statics -----------------------------------------------------------------

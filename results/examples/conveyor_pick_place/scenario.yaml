@@ -1,11 +1,11 @@
-# inputs sha256 953f2d9ba124a6d65369f237e83cd7c5fead7920b1f13685d446dd817568e7f8: robot, objects, softsim and pybullet; --resume needs the same
+# inputs sha256 50434445755a75118bb9b2a561831f7250f97ce6ed262798c848c1b75ddcc22d: robot, objects, softsim and pybullet; --resume needs the same
 name: conveyor_pick_place
 seed: 2024
 trials_per_object: 20
 robot:
   description: ../../../descriptions/pneunet3.yaml
-  overrides: {segments: null, dofs: null, finger_radius_m: null, palm_radius_m: 
-      null}
+  overrides: {segments: null, dofs: null, joint_placement: null, finger_radius_m: 
+      null, palm_radius_m: null}
   integrator: scaled
   dt_s: 0.004166666666666667
   substeps: 1

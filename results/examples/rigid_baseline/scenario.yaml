@@ -1,11 +1,11 @@
-# inputs sha256 953f2d9ba124a6d65369f237e83cd7c5fead7920b1f13685d446dd817568e7f8: robot, objects, softsim and pybullet; --resume needs the same
+# inputs sha256 e9288b58603380468b2c65d909fb6fb5bcc916cdd4a5134a32b323b08cfb3890: robot, objects, softsim and pybullet; --resume needs the same
 name: rigid_baseline
 seed: 2024
 trials_per_object: 20
 robot:
   description: ../../../descriptions/pneunet3.yaml
-  overrides: {segments: null, dofs: null, finger_radius_m: null, palm_radius_m: 
-      null}
+  overrides: {segments: 1, dofs: null, joint_placement: ends, finger_radius_m: 
+      null, palm_radius_m: null}
   integrator: rigid
   dt_s: 0.004166666666666667
   substeps: 1
