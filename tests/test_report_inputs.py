@@ -256,3 +256,10 @@ def test_a_log_of_one_sample_is_stated_and_not_plotted(tmp_path, logs):
     assert ("Trial 4 (dwarf, seed 7, outcome diverged): logs/4.mcap holds 1 joint sample, too few to plot "
             "over time.") in text
     assert "inner force over time" not in text and not (results / "report_inner_force.png").exists()
+
+
+def test_paths_beside_the_report_are_relative_and_far_ones_absolute(tmp_path):
+    folder = tmp_path / "runs" / "default"
+    assert document._shown(folder / "trials.csv", folder) == "trials.csv"
+    assert document._shown(tmp_path / "runs" / "bench", folder) == "../bench"
+    assert document._shown(tmp_path / "descriptions" / "d.yaml", folder) == str(tmp_path / "descriptions" / "d.yaml")

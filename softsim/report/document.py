@@ -425,13 +425,16 @@ def _rerun(scenario_path: Path, log: TrialLog, observer: SnapshotObserver) -> st
 # --- output ------------------------------------------------------------------------------------
 
 def _shown(path: Path, folder: Path) -> str:
-    """A path as the report names it: relative to the report's own folder (``trials.csv``,
-    ``../bench``), as its links are, so the text reads the same wherever it is opened from."""
+    """A path as the report names it: relative to the report's own folder where it is in it or
+    beside it (``trials.csv``, ``../bench``), as its links are, so the text reads the same
+    wherever it is opened from; absolute where it is further away (a description in the
+    checkout, read as ``../../work/...`` it said nothing)."""
     absolute = Path(path).resolve()
     try:
-        return os.path.relpath(absolute, Path(folder).resolve())
+        relative = os.path.relpath(absolute, Path(folder).resolve())
     except ValueError:  # on another drive (Windows) there is no relative path
         return str(absolute)
+    return str(absolute) if relative.startswith(os.path.join(os.pardir, os.pardir)) else relative
 
 
 def _error_text(error: SoftsimError, folder: Path) -> str:
