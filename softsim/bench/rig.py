@@ -240,8 +240,8 @@ REST_FLOOR_RAD = 1e-12
 
 class RestDetector:
     """Decides when a chain has come to rest: over the last window, one period of its slowest
-    mode (at least 50 ms and 4 steps), no joint moved more than :data:`REST_FRACTION` of the
-    chain's largest move from its start.
+    mode (at least 50 ms and 4 steps), no joint's positions spread over more than
+    :data:`REST_FRACTION` of the chain's largest move from its start.
 
     Relative, over a whole period: an absolute speed bound (1e-5 rad/s for 50 ms, before) called
     a tiny load's finger settled at 93 % of its deflection, and a coarse step's turning point
@@ -260,5 +260,8 @@ class RestDetector:
         if len(self.history) <= self.window:
             return False
         moved = float(np.max(np.abs(q - self.q_start)))
-        change = float(np.max(np.abs(q - self.history[0])))
+        # the spread over the window, not the change across it: an oscillation at the window's
+        # own period comes back to where it was a period ago (the 40-segment finger was called
+        # at rest 7 um from its rest, more than its discretisation error)
+        change = float(np.max(np.ptp(np.asarray(self.history), axis=0)))
         return change <= REST_FRACTION * moved + REST_FLOOR_RAD

@@ -458,3 +458,18 @@ def test_remembered_inertia_scales_equal_the_search_and_stay_bounded(monkeypatch
         assert scale == expected_scale and np.array_equal(c, expected_c)
         assert len(solver_module._STABLE_SCALES) <= solver_module.STABLE_SCALES_KEPT
     assert scale > 1.0  # the stiff light chain needs scaling at these steps
+
+
+def test_a_chain_ringing_at_the_rest_windows_own_period_is_not_at_rest():
+    """The rest test compared the positions a window apart; a ringing at the window's period
+    (the slowest mode the window is made from) comes back each window, and the 40-segment finger
+    was called at rest 7 um from its rest. The spread over the window is what it holds now."""
+    from softsim.bench.rig import RestDetector
+
+    dt, period = 1 / 240, 0.5
+    detector = RestDetector(np.zeros(2), dt, period)
+    t = np.arange(1, 4 * round(period / dt)) * dt
+    ringing = [np.array([1.0, 1.0]) + 1e-3 * math.cos(2 * math.pi * time / period) for time in t]
+    assert not any(detector.still(q) for q in ringing)
+    settled = RestDetector(np.zeros(2), dt, period)
+    assert any(settled.still(np.array([1.0, 1.0])) for _ in t)
