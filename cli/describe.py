@@ -35,7 +35,8 @@ def compile_command(description: Path, output: Path | None) -> None:
 
     Nothing is written when the description has an error. What compiling changed from its
     inputs (an arm link's inertia that no body has, which pybullet would zero) is printed as a
-    note on stderr, at its line in the file.
+    note on stderr, located as errors are (at its line where the file is YAML or URDF; a
+    .urdf.xacro's at the file).
 
     \b
     Examples:

@@ -263,3 +263,14 @@ def test_paths_beside_the_report_are_relative_and_far_ones_absolute(tmp_path):
     assert document._shown(folder / "trials.csv", folder) == "trials.csv"
     assert document._shown(tmp_path / "runs" / "bench", folder) == "../bench"
     assert document._shown(tmp_path / "descriptions" / "d.yaml", folder) == str(tmp_path / "descriptions" / "d.yaml")
+
+
+def test_calibration_data_is_looked_for_beside_the_calibration_before_the_working_folder(tmp_path, monkeypatch):
+    """A report run from another checkout read that checkout's data CSV for this calibration."""
+    here, elsewhere = tmp_path / "cal", tmp_path / "cwd"
+    for folder in (here / "data", elsewhere / "data"):
+        folder.mkdir(parents=True)
+        (folder / "points.csv").write_text("pressure_pa,tip_angle_rad\n")
+    monkeypatch.chdir(elsewhere)
+    assert document._calibration_data(here / "fit.yaml", "data/points.csv") == here / "data" / "points.csv"
+    assert document._calibration_data(here / "fit.yaml", "gone/points.csv") is None

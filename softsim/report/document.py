@@ -396,11 +396,13 @@ def _calibration_file(results: ResultsDir) -> Path | None:
 
 
 def _calibration_data(calibration_path: Path, source_data: str | None) -> Path | None:
-    """The calibration's data file: as written, or beside the calibration file."""
+    """The calibration's data file (``source_data``, the path ``softsim calibrate`` was given):
+    taken from the calibration file's folder, or the file of that name beside it, before the
+    path as given from where the report runs (first, that read another checkout's data)."""
     if not source_data:
         return None
-    for candidate in (Path(source_data), calibration_path.parent / source_data,
-                      calibration_path.parent / Path(source_data).name):
+    for candidate in (calibration_path.parent / source_data, calibration_path.parent / Path(source_data).name,
+                      Path(source_data)):
         if candidate.is_file():
             return candidate
     return None

@@ -1,4 +1,4 @@
-# inputs sha256 50434445755a75118bb9b2a561831f7250f97ce6ed262798c848c1b75ddcc22d: robot, objects, softsim and pybullet; --resume needs the same
+# inputs sha256 046ac6c8e46f16162f280aa4e9c7f210d431e6cf1e6c341495d7c141cd35706c: robot, objects, softsim and pybullet; --resume needs the same
 name: conveyor_pick_place
 seed: 2024
 trials_per_object: 20

@@ -1,4 +1,4 @@
-# inputs sha256 e9288b58603380468b2c65d909fb6fb5bcc916cdd4a5134a32b323b08cfb3890: robot, objects, softsim and pybullet; --resume needs the same
+# inputs sha256 fbcf14dd9396c92355c48ba6e3f2d28c40d091eb2aa924fd69d4bd742b17faf4: robot, objects, softsim and pybullet; --resume needs the same
 name: rigid_baseline
 seed: 2024
 trials_per_object: 20
