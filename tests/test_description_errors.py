@@ -55,6 +55,8 @@ BAD = {
                     "gripper.fingers.template.segments", "must be >= 1"),
     "unknown_dof": (GOOD.replace("segments: 4", "segments: 4\n      dofs: [bend, wiggle]"),
                     "gripper.fingers.template.dofs[1]", "must be one of"),
+    "overlapping_roots": (GOOD.replace("count: 2", "count: 2\n    radius_m: 0.004"),
+                          "gripper.fingers.radius_m", "finger 'f1''s root overlaps finger 'f0''s on the palm"),
     "no_bend_dof": (GOOD.replace("segments: 4", "segments: 4\n      dofs: [lateral]"),
                     "gripper.fingers.template.dofs", "has no bend DOF (dofs: lateral): air drives only the bend joints"),
     "stiffness_for_a_missing_dof": (GOOD.replace("segments: 4", "segments: 4\n      stiffness: {twist: 0.3}"),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import math
 import os
 
 import pybullet as p
@@ -30,31 +31,51 @@ DH_ARM = {
 URDF_ARM = {"kind": "urdf", "path": "pybullet_data:xarm/xarm6_robot.urdf", "flange_link": "link6"}
 
 positive = st.floats(min_value=0.005, max_value=0.2, allow_nan=False)
-finger = st.fixed_dictionaries(
-    {},
-    optional={
-        "length_m": st.floats(min_value=0.02, max_value=0.2),
-        "width_m": st.floats(min_value=0.005, max_value=0.03),
-        "thickness_m": st.floats(min_value=0.005, max_value=0.03),
-        "segments": st.integers(min_value=1, max_value=15),
-        # a finger needs its bend DOF (its channel's air acts on nothing else); any others beside it
-        "dofs": st.lists(st.sampled_from(DOFS[1:]), max_size=3, unique=True).map(lambda rest: ["bend", *rest]),
-        "joint_placement": st.sampled_from(["midpoint", "ends"]),
-        "material": st.fixed_dictionaries(
-            {
-                "youngs_modulus_pa": st.floats(min_value=1e4, max_value=1e8),
-                "poisson_ratio": st.floats(min_value=0.0, max_value=0.499),
-                "density_kg_m3": st.floats(min_value=500, max_value=3000),
-            }
-        ),
-        "damping": st.fixed_dictionaries({"ratio": st.floats(min_value=0.0, max_value=2.0)}),
-    },
-)
+
+
+def finger(side_max_m: float):
+    """A random finger template whose section sides are at most ``side_max_m``."""
+    return st.fixed_dictionaries(
+        {  # always drawn: the description's default section may not fit between the roots
+            "width_m": st.floats(min_value=0.005, max_value=side_max_m),
+            "thickness_m": st.floats(min_value=0.005, max_value=side_max_m),
+        },
+        optional={
+            "length_m": st.floats(min_value=0.02, max_value=0.2),
+            "segments": st.integers(min_value=1, max_value=15),
+            # a finger needs its bend DOF (its channel's air acts on nothing else); any others beside it
+            "dofs": st.lists(st.sampled_from(DOFS[1:]), max_size=3, unique=True).map(lambda rest: ["bend", *rest]),
+            "joint_placement": st.sampled_from(["midpoint", "ends"]),
+            "material": st.fixed_dictionaries(
+                {
+                    "youngs_modulus_pa": st.floats(min_value=1e4, max_value=1e8),
+                    "poisson_ratio": st.floats(min_value=0.0, max_value=0.499),
+                    "density_kg_m3": st.floats(min_value=500, max_value=3000),
+                }
+            ),
+            "damping": st.fixed_dictionaries({"ratio": st.floats(min_value=0.0, max_value=2.0)}),
+        },
+    )
+
+
+ROOT_RADIUS_M = (0.015, 0.025)
+"""Finger roots drawn this far from the palm axis: on both palms' faces (the box's inscribed
+radius is 0.025 m), and far enough apart for sections that fit between them."""
+
+
+def _side_max_m(count: int, spread_rad: float) -> float:
+    """Largest section side with which ``count`` roots whose angles are at least ``spread_rad``
+    apart, at the least radius, cannot overlap (their circumscribed circles are apart)."""
+    if count == 1:
+        return 0.03
+    distance = 2 * ROOT_RADIUS_M[0] * math.sin(spread_rad / 2)
+    return min(0.03, 0.99 * distance / math.sqrt(2))
 
 
 @st.composite
 def descriptions(draw):
-    """A random valid description (plain data)."""
+    """A random valid description (plain data): fingers spread around the palm, their sections
+    small enough not to overlap at the roots."""
     count = draw(st.integers(min_value=1, max_value=6))
     channel_count = draw(st.integers(min_value=1, max_value=count))
     channels = [
@@ -67,12 +88,14 @@ def descriptions(draw):
         for i in range(channel_count)
     ]
     names = [f"c{i % channel_count}" for i in range(count)]
+    spacing = 2 * math.pi / count
     if draw(st.booleans()):
-        fingers = {"count": count, "channels": names, "template": draw(finger),
-                   # on the palm's face at any angle: within both palms' inscribed radius
-                   "radius_m": draw(st.floats(min_value=0.0, max_value=0.025))}
-    else:
-        fingers = [{**draw(finger), "channel": names[i], "angle_rad": draw(st.floats(-7, 7))} for i in range(count)]
+        fingers = {"count": count, "channels": names, "template": draw(finger(_side_max_m(count, spacing))),
+                   "radius_m": draw(st.floats(*ROOT_RADIUS_M))}
+    else:  # each at its own angle, within an eighth of the spacing of an even spread
+        side_max = _side_max_m(count, 0.75 * spacing)
+        fingers = [{**draw(finger(side_max)), "channel": names[i], "radius_m": draw(st.floats(*ROOT_RADIUS_M)),
+                    "angle_rad": i * spacing + draw(st.floats(-spacing / 8, spacing / 8))} for i in range(count)]
     palm = draw(st.sampled_from([
         {"shape": "cylinder", "radius_m": 0.04, "height_m": 0.02, "mass_kg": 0.1},
         {"shape": "box", "size_m": [0.08, 0.05, 0.02], "mass_kg": 0.2},

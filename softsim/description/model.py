@@ -18,6 +18,7 @@ from pathlib import Path
 from collections.abc import Sequence
 from typing import Annotated, Any, Literal, Union
 
+import numpy as np
 import pybullet_data
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
@@ -512,8 +513,12 @@ def place_fingers(description: Description, document: SourceDocument) -> tuple[P
                             ("gripper", "fingers", index, "channel"), ("gripper", "fingers", index, "radius_m")))
     placed = []
     seen: set[str] = set()
-    for name, template, channel, angle, radius, where, radius_where in entries:
+    for index, (name, template, channel, angle, radius, where, radius_where) in enumerate(entries):
         _check_root_on_palm(palm, name, radius, angle, document, radius_where)
+        for other, other_template, _, other_angle, other_radius, _, _ in entries[:index]:
+            if _roots_overlap((template, angle, radius), (other_template, other_angle, other_radius)):
+                raise document.error(radius_where, f"finger {name!r}'s root overlaps finger {other!r}'s on the palm "
+                                                   "(their sections would be one body): space them further apart")
         if name in seen:
             raise document.error(where[:-1], f"duplicate finger name {name!r}")
         seen.add(name)
@@ -549,6 +554,22 @@ def _check_root_on_palm(palm: CylinderPalm | BoxPalm, name: str, radius_m: float
         outline = f"the palm's {palm.size_m[0]:g} x {palm.size_m[1]:g} m face"
     if not on_palm:
         raise document.error(where, f"finger {name!r}'s root, {radius_m:g} m from the palm axis, lies outside {outline}")
+
+
+def _roots_overlap(first: tuple[FingerTemplate, float, float], second: tuple[FingerTemplate, float, float]) -> bool:
+    """Whether two finger roots' sections (template, angle around the palm axis, radius) overlap
+    on the palm face: each a thickness (radial) x width (tangential) rectangle, tested on the
+    four axes their sides give (separating axes); touching is not overlapping."""
+    rectangles = []
+    for template, angle, radius in (first, second):
+        radial, tangential = np.array([math.cos(angle), math.sin(angle)]), np.array([-math.sin(angle), math.cos(angle)])
+        rectangles.append((radius * radial, ((radial, template.thickness_m / 2), (tangential, template.width_m / 2))))
+    offset = rectangles[1][0] - rectangles[0][0]
+    for axis in [side for _, sides in rectangles for side, _ in sides]:
+        reach = sum(half * abs(float(side @ axis)) for _, sides in rectangles for side, half in sides)
+        if abs(float(offset @ axis)) >= reach - 1e-12:
+            return False
+    return True
 
 
 def finger_root_rpy_rad(angle_rad: float) -> Vector3:
