@@ -1,4 +1,4 @@
-# inputs sha256 046ac6c8e46f16162f280aa4e9c7f210d431e6cf1e6c341495d7c141cd35706c: robot, objects, softsim and pybullet; --resume needs the same
+# inputs sha256 acb009286ee4997f7112d93e66aa81baab91118841492421729bb50ea7c1d7ea: robot, objects, softsim and pybullet; --resume needs the same
 name: conveyor_pick_place
 seed: 2024
 trials_per_object: 20

@@ -1,4 +1,4 @@
-# inputs sha256 fbcf14dd9396c92355c48ba6e3f2d28c40d091eb2aa924fd69d4bd742b17faf4: robot, objects, softsim and pybullet; --resume needs the same
+# inputs sha256 5116902bcc98f54976e823ee4ebb591239139a42a123ea554b1c82514d0b42c9: robot, objects, softsim and pybullet; --resume needs the same
 name: rigid_baseline
 seed: 2024
 trials_per_object: 20
