@@ -231,7 +231,7 @@ def _keep_the_arm(arm: UrdfArm, source: UrdfSource, links: dict[str, ET.Element]
     robot, document = source.root, loaded.document
     joints = robot.findall("joint")
     base = _base_link(arm, links, joints, loaded, path)
-    chains = _chains(base, joints)
+    chains = ue.joint_chains(base, joints)
     if arm.flange_link not in links:
         raise document.error(("arm", "flange_link"), f"link {arm.flange_link!r} is not in {path.name}")
     if arm.flange_link not in chains:
@@ -332,21 +332,6 @@ def _resolve_mesh(filename: str, search_dirs: list[Path], packages: Mapping[str,
         if candidate.is_file():
             return candidate.resolve()
     return None
-
-
-def _chains(base: str, joints: list[ET.Element]) -> dict[str, list[ET.Element]]:
-    """``base`` and every link below it, each with the joints from ``base`` down to it."""
-    children: dict[str, list[ET.Element]] = {}
-    for j in joints:
-        children.setdefault(j.find("parent").get("link"), []).append(j)
-    chains: dict[str, list[ET.Element]] = {}
-    stack: list[tuple[str, list[ET.Element]]] = [(base, [])]
-    while stack:
-        name, chain = stack.pop()
-        if name not in chains:  # a link reached twice (a loop) is refused later, by check_structure
-            chains[name] = chain
-            stack.extend((j.find("child").get("link"), chain + [j]) for j in children.get(name, []))
-    return chains
 
 
 def _override_limits(joint_element: ET.Element, override: dict, document, where) -> None:

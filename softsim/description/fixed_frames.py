@@ -29,8 +29,7 @@ def compose_poses(first: Pose, second: Pose) -> Pose:
     in double precision (pybullet's multiplyTransforms and invertTransform round to float32: a
     fingertip 0.12 m below the palm read 0.12000000477 m)."""
     (position, (x1, y1, z1, w1)), (offset, (x2, y2, z2, w2)) = first, second
-    rotation = np.reshape(p.getMatrixFromQuaternion((x1, y1, z1, w1)), (3, 3))
-    moved = np.asarray(position, float) + rotation @ np.asarray(offset, float)
+    moved = np.asarray(position, float) + _rotation(first[1]) @ np.asarray(offset, float)
     turned = (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
               w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2)
     return tuple(float(v) for v in moved), tuple(float(v) for v in turned)
@@ -39,8 +38,12 @@ def compose_poses(first: Pose, second: Pose) -> Pose:
 def inverse_pose(pose: Pose) -> Pose:
     """The pose that :func:`compose_poses` undoes ``pose`` with, in double precision."""
     position, (x, y, z, w) = pose
-    rotation = np.reshape(p.getMatrixFromQuaternion((x, y, z, w)), (3, 3))
-    return tuple(float(v) for v in -rotation.T @ np.asarray(position, float)), (-x, -y, -z, w)
+    return tuple(float(v) for v in -_rotation(pose[1]).T @ np.asarray(position, float)), (-x, -y, -z, w)
+
+
+def _rotation(quat_xyzw) -> np.ndarray:
+    """The 3x3 rotation matrix of an xyzw quaternion (pybullet's, in double precision)."""
+    return np.reshape(p.getMatrixFromQuaternion(quat_xyzw), (3, 3))
 
 
 PYBULLET_MAX_LINKS = 128
@@ -156,6 +159,6 @@ def merge_fixed_links(urdf_text: str) -> str:
 def _matrix(frame: CarriedFrame) -> np.ndarray:
     """The 4x4 transform of a carried frame in its carrier."""
     matrix = np.eye(4)
-    matrix[:3, :3] = np.reshape(p.getMatrixFromQuaternion(frame.quat_xyzw), (3, 3))
+    matrix[:3, :3] = _rotation(frame.quat_xyzw)
     matrix[:3, 3] = frame.xyz_m
     return matrix

@@ -247,3 +247,19 @@ def placed_copy(element: ET.Element, pose: np.ndarray) -> ET.Element:
         placed.remove(old)
     placed.insert(0, origin(*pose_of(pose)))
     return placed
+
+
+def joint_chains(base: str, joints: list[ET.Element]) -> dict[str, list[ET.Element]]:
+    """``base`` and every link below it, each with the joints from ``base`` down to it (a link
+    reached twice, in a loop, keeps its first chain)."""
+    children: dict[str, list[ET.Element]] = {}
+    for j in joints:
+        children.setdefault(j.find("parent").get("link"), []).append(j)
+    chains: dict[str, list[ET.Element]] = {}
+    stack: list[tuple[str, list[ET.Element]]] = [(base, [])]
+    while stack:
+        name, chain = stack.pop()
+        if name not in chains:  # a loop, which check_structure refuses
+            chains[name] = chain
+            stack.extend((j.find("child").get("link"), chain + [j]) for j in children.get(name, []))
+    return chains

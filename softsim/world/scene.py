@@ -38,6 +38,7 @@ import pybullet as p
 import xml.etree.ElementTree as ET
 
 from softsim.atomic_file import write_atomically
+from softsim.description import urdf_elements as ue
 from softsim.description.compiler import CompiledModel, compile_description, compile_file, is_yaml_description
 from softsim.description.fixed_frames import (CarriedFrame, carried_frames, compose_poses, inverse_pose,
                                               link_limit_problem, merge_fixed_links)
@@ -150,14 +151,11 @@ def scene_urdf_text(compiled: CompiledModel, visuals: bool = True) -> str:
 
 def arm_urdf_text(compiled: CompiledModel) -> str:
     """The compiled URDF without the fingers (every link below the palm) and without any shapes,
-    its fixed links merged: the planner's kinematic model, on which IK works on the arm's joints alone (the fingers are
-    not in the palm's chain, and visual meshes would cost most of the load)."""
+    its fixed links merged: the planner's kinematic model, on which IK works on the arm's joints
+    alone (the fingers are not in the palm's chain, and visual meshes would cost most of the load)."""
     robot = ET.fromstring(compiled.urdf_text)
     joints = robot.findall("joint")
-    below, frontier = set(), {PALM_LINK}
-    while frontier:
-        frontier = {j.find("child").get("link") for j in joints if j.find("parent").get("link") in frontier}
-        below |= frontier
+    below = set(ue.joint_chains(PALM_LINK, joints)) - {PALM_LINK}
     for joint in joints:
         if joint.find("child").get("link") in below:
             robot.remove(joint)
@@ -202,15 +200,8 @@ def load_robot_body(client: int, compiled: CompiledModel, base_xyz_m=(0.0, 0.0, 
 def finger_link_names(urdf_text: str, fingers) -> set[str]:
     """The links of the fingers named: every link below each finger's root link ``F_root``, by
     the URDF's joints (a finger's name may contain ``_`` or be a prefix of a link name)."""
-    children: dict[str, list[str]] = {}
-    for joint in ET.fromstring(urdf_text).iter("joint"):
-        children.setdefault(joint.find("parent").get("link"), []).append(joint.find("child").get("link"))
-    found, stack = set(), [f"{finger}_root" for finger in fingers]
-    while stack:
-        link = stack.pop()
-        found.add(link)
-        stack.extend(children.get(link, ()))
-    return found
+    joints = ET.fromstring(urdf_text).findall("joint")
+    return set().union(*(ue.joint_chains(f"{finger}_root", joints) for finger in fingers))
 
 
 def connect(dt_s: float, gravity_m_s2: float, solver_iterations: int = 50) -> int:

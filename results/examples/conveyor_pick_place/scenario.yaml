@@ -1,4 +1,4 @@
-# inputs sha256 acb009286ee4997f7112d93e66aa81baab91118841492421729bb50ea7c1d7ea: robot, objects, softsim and pybullet; --resume needs the same
+# inputs sha256 8cfc242ef84f5326c9b99dffc6f1556196bc74c3725ffab1433e650e08212444: robot, objects, softsim and pybullet; --resume needs the same
 name: conveyor_pick_place
 seed: 2024
 trials_per_object: 20

@@ -1,4 +1,4 @@
-# inputs sha256 5116902bcc98f54976e823ee4ebb591239139a42a123ea554b1c82514d0b42c9: robot, objects, softsim and pybullet; --resume needs the same
+# inputs sha256 a9bc06f2de2363182e25c167587cb883f1595128206ef8b26612b03529f9807b: robot, objects, softsim and pybullet; --resume needs the same
 name: rigid_baseline
 seed: 2024
 trials_per_object: 20
